@@ -92,6 +92,10 @@ pub struct PlanParams {
     pub throw_tolerance_rotation: f64,
     /// Downward tilt of the tilted throw orientations, rad (20°).
     pub throw_tilt: f64,
+    /// Roll of the hand about its approach axis at the throw point, rad (±90°: the grasped
+    /// object's vertical axis turned horizontal, so it lands lying down and the bin fills
+    /// flat; 0: released upright as grasped).
+    pub throw_roll: f64,
     /// Hand for the approach.
     pub open_hand: HandConfig,
     /// Hand while carrying (fingers closed).
@@ -131,6 +135,7 @@ impl Default for PlanParams {
             throw_tolerance_position: 0.01,
             throw_tolerance_rotation: 0.05,
             throw_tilt: 20f64.to_radians(),
+            throw_roll: 90f64.to_radians(),
             open_hand: HandConfig::open(),
             carry_hand: HandConfig { spread: 0.0, proximal: [1.3; 3] },
             acceleration: super::timing::ARM_ACCELERATION,
@@ -992,7 +997,7 @@ pub fn plan_grasp<R: Rng>(
 /// given, else horizontal directions every 15° within ±90° of the base-to-point direction, level
 /// or tilted down by `tilt`; y_tcp horizontal, both rolls. Only those whose wrist (joint 6,
 /// `wrist_offset` behind the tcp on its axis) lies within `wrist_reach` of the shoulder are kept.
-fn throw_orientations(world: &CollisionWorld, goal: &ThrowGoal, start: &Rot, tilt: f64) -> Vec<Rot> {
+fn throw_orientations(world: &CollisionWorld, goal: &ThrowGoal, start: &Rot, tilt: f64, roll: f64) -> Vec<Rot> {
     let f = crate::kinematics::fk_frames(world.arm(), &JointVector::zeros());
     let shoulder = f.origins[1];
     let wrist_offset = (f.tcp.translation.vector - f.origins[5]).norm();
@@ -1017,6 +1022,10 @@ fn throw_orientations(world: &CollisionWorld, goal: &ThrowGoal, start: &Rot, til
             (goal.point - wrist_offset * **z - shoulder).norm() <= wrist_reach - 0.01 || goal.approach.is_some()
         })
         .flat_map(|z| GraspGoal::new(goal.point, *z, 0.0).orientations())
+        .flat_map(|r| {
+            let rolls: &[f64] = if roll == 0.0 { &[0.0] } else { &[1.0, -1.0] };
+            rolls.iter().map(move |s| r * Rot::from_axis_angle(&Vec3::z_axis(), s * roll)).collect::<Vec<_>>()
+        })
         .collect();
     out.sort_by(|a, b| start.angle_to(a).total_cmp(&start.angle_to(b)));
     out
@@ -1099,7 +1108,7 @@ pub fn plan_throw<R: Rng>(
     prefix.extend(lift.iter().copied());
     let checks = Checks { tree: carry, zone: None };
     let root_rot = fk(arm, &root).rotation;
-    let rots = throw_orientations(world, &g, &root_rot, p.throw_tilt);
+    let rots = throw_orientations(world, &g, &root_rot, p.throw_tilt, p.throw_roll);
     let mut feasible: Vec<(usize, Vec<JointVector>)> = Vec::new();
     let mut why = (UnreachableReason::Ik, String::from("no throw orientation within the arm's reach"));
     let want = if planner == Planner::Joint { 3 } else { 1 };

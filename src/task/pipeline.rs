@@ -153,51 +153,225 @@ fn target_info(t: &crate::perception::Target) -> TargetInfo {
     }
 }
 
-/// Planner + collision world.
+/// A planned [`crate::planning::Trajectory`] as the controller's [`JointTrajectory`].
+struct Timed(crate::planning::Trajectory);
+
+impl JointTrajectory for Timed {
+    fn duration(&self) -> f64 {
+        self.0.duration()
+    }
+    fn sample(&self, t: f64) -> (JointVector, JointVector) {
+        let p = self.0.sample(t);
+        (p.q, p.qd)
+    }
+}
+
+/// The object in the hand: its detector id and the tcp pose the plan grasped it at.
+#[derive(Debug, Clone, Copy)]
+struct Held {
+    id: usize,
+    tcp_at_grasp: crate::math::Pose,
+}
+
+/// Planner + collision world: the workcell's static obstacles plus the detector's estimates of
+/// the objects on the table, rebuilt for every plan. Planning is deterministic: each plan's
+/// RNG is seeded from the run's seed and the plan's number, and the budgets are iteration
+/// counts (the wall-clock caps are set far above what the iteration budgets take), so the
+/// same scenario and seed give the same motions on any machine load.
 pub struct Motion {
     /// The arm.
     pub arm: ArmModel,
+    statics: Vec<crate::collision::Obstacle>,
+    params: crate::planning::PlanParams,
+    seed: u64,
+    plans: u64,
+    held: Option<Held>,
+}
+
+/// Name of a detected object's obstacle in the planner's world.
+fn obstacle_name(id: usize) -> String {
+    format!("object_{id}")
+}
+
+/// The detector's estimate of an object as an obstacle.
+fn as_obstacle(t: &TargetInfo) -> crate::collision::Obstacle {
+    use crate::collision::Obstacle;
+    let (c, z) = (t.base_centre, t.base_centre.z);
+    match t.shape {
+        crate::sim::ObjectShape::Box { size } => Obstacle::upright_box(&obstacle_name(t.id), c.x, c.y, z, size, t.yaw),
+        crate::sim::ObjectShape::Cylinder { radius, height } => {
+            Obstacle::upright_cylinder(&obstacle_name(t.id), c.x, c.y, z, radius, height)
+        }
+    }
+}
+
+fn object_height(t: &TargetInfo) -> f64 {
+    match t.shape {
+        crate::sim::ObjectShape::Box { size } => size[2],
+        crate::sim::ObjectShape::Cylinder { height, .. } => height,
+    }
 }
 
 impl Motion {
-    /// Planner for `arm` in the workcell.
-    pub fn new(arm: ArmModel, _workcell: &std::path::Path, _seed: u64) -> Result<Self, crate::task::run::RunError> {
-        Ok(Self { arm })
+    /// Planner for `arm` in the workcell file `workcell` (static obstacles), seeded by `seed`.
+    pub fn new(arm: ArmModel, workcell: &std::path::Path, seed: u64) -> Result<Self, crate::task::run::RunError> {
+        let statics = crate::collision::load_workcell(workcell)
+            .map_err(|e| crate::task::run::RunError::Setup(format!("workcell: {e}")))?;
+        Ok(Self { arm, statics, params: Self::deterministic_params(), seed, plans: 0, held: None })
     }
 
-    /// Path from `q` to the pre-grasp pose of `target`, and the straight final approach.
+    /// The planner's parameters with iteration budgets only: the wall-clock caps (whole plan,
+    /// smoothing, each IK solve) are far above what the iteration budgets take.
+    fn deterministic_params() -> crate::planning::PlanParams {
+        let mut p = crate::planning::PlanParams::default();
+        let far = std::time::Duration::from_secs(60);
+        p.time_budget = far;
+        p.smoothing_budget = far;
+        p.ik.budget = far;
+        p
+    }
+
+    fn next_rng(&mut self) -> rand_chacha::ChaCha8Rng {
+        use rand::SeedableRng;
+        self.plans += 1;
+        rand_chacha::ChaCha8Rng::seed_from_u64(
+            self.seed ^ 0x6d6f_7469_6f6e ^ self.plans.wrapping_mul(0x9e37_79b9_7f4a_7c15),
+        )
+    }
+
+    fn world(&self, objects: &[&TargetInfo]) -> Result<crate::collision::CollisionWorld, PlanFailure> {
+        let mut all = self.statics.clone();
+        all.extend(objects.iter().map(|t| as_obstacle(t)));
+        crate::collision::CollisionWorld::new(&self.arm, &all)
+            .map_err(|e| PlanFailure::Unreachable(format!("the planner's world cannot be built: {e}")))
+    }
+
+    fn outcome(out: crate::planning::PlanOutcome) -> Result<Box<crate::planning::Plan>, PlanFailure> {
+        use crate::planning::{PlanOutcome, UnreachableReason as R};
+        match out {
+            PlanOutcome::Found(p) => Ok(p),
+            PlanOutcome::Unreachable(u) => {
+                let text = format!("{}: {}", u.reason.as_str(), u.detail);
+                match u.reason {
+                    R::Budget => Err(PlanFailure::NoPath(text)),
+                    _ => Err(PlanFailure::Unreachable(text)),
+                }
+            }
+        }
+    }
+
+    fn motion(t: crate::planning::Trajectory, ms: f64) -> PlannedMotion {
+        PlannedMotion { trajectory: Box::new(Timed(t)), planning_ms: ms }
+    }
+
+    /// Path from `q` to the pre-grasp pose of `target`, and the straight final approach. The
+    /// workspace RRT (the paper's planner) first; when it finds nothing, the joint-space
+    /// RRT-Connect with the same goal, as the paper re-plans once before giving up.
     pub fn plan_grasp(
         &mut self,
-        _q: &JointVector,
-        _target: &TargetInfo,
-        _others: &[TargetInfo],
+        q: &JointVector,
+        target: &TargetInfo,
+        others: &[TargetInfo],
     ) -> Result<(PlannedMotion, PlannedMotion), PlanFailure> {
-        Err(PlanFailure::NoPath("planner not available in this build".into()))
+        use crate::planning::{GraspGoal, GraspRequest, Planner};
+        let t0 = std::time::Instant::now();
+        let mut objs: Vec<&TargetInfo> = vec![target];
+        objs.extend(others.iter());
+        let world = self.world(&objs)?;
+        let target_id = world.obstacle_id(&obstacle_name(target.id));
+        let approach = -target.normal;
+        let centre = target.base_centre + Vec3::new(0.0, 0.0, object_height(target) / 2.0);
+        let depth = (centre - target.grasp_point).dot(&approach).max(0.0);
+        let goal = GraspGoal::new(target.grasp_point, approach, depth);
+        let req = GraspRequest { start: *q, goal, target: target_id };
+        let mut rng = self.next_rng();
+        let mut result =
+            Self::outcome(crate::planning::plan_grasp(&world, &req, Planner::Workspace, &self.params, &mut rng));
+        if result.is_err() {
+            let mut rng = self.next_rng();
+            let joint =
+                Self::outcome(crate::planning::plan_grasp(&world, &req, Planner::Joint, &self.params, &mut rng));
+            if joint.is_ok() {
+                result = joint;
+            }
+        }
+        let plan = result?;
+        self.held = Some(Held { id: target.id, tcp_at_grasp: plan.goal_pose });
+        let (to_pre, approach) = plan.split();
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        Ok((Self::motion(to_pre, ms), Self::motion(approach, 0.0)))
     }
 
-    /// Straight lift by `dz` metres.
+    /// The [`crate::collision::Carried`] of `carried` in `world`, held as planned at the grasp.
+    fn carried_in(
+        &self,
+        world: &crate::collision::CollisionWorld,
+        carried: Option<&TargetInfo>,
+    ) -> Option<crate::collision::Carried> {
+        let c = carried?;
+        let h = self.held.filter(|h| h.id == c.id)?;
+        let id = world.obstacle_id(&obstacle_name(c.id))?;
+        Some(world.carry(id, &h.tcp_at_grasp))
+    }
+
+    /// Straight lift by `dz` metres from the grasp, carrying `carried` (which may touch the
+    /// table it is lifted off).
     pub fn plan_lift(
         &mut self,
-        _q: &JointVector,
-        _dz: f64,
-        _carried: Option<&TargetInfo>,
+        q: &JointVector,
+        dz: f64,
+        carried: Option<&TargetInfo>,
     ) -> Result<PlannedMotion, PlanFailure> {
-        Err(PlanFailure::NoPath("planner not available in this build".into()))
+        let t0 = std::time::Instant::now();
+        let objs: Vec<&TargetInfo> = carried.into_iter().collect();
+        let world = self.world(&objs)?;
+        let c = self.carried_in(&world, carried);
+        let support = world.obstacle_id("table_top");
+        let plan = Self::outcome(crate::planning::plan_lift(&world, q, dz, c, support, &self.params))?;
+        Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
     }
 
-    /// Path to the throw point carrying `carried`.
+    /// Path to the throw point carrying `carried`, avoiding the objects still on the table.
     pub fn plan_throw(
         &mut self,
-        _q: &JointVector,
-        _carried: &TargetInfo,
-        _others: &[TargetInfo],
-        _throw: &Vec3,
+        q: &JointVector,
+        carried: &TargetInfo,
+        others: &[TargetInfo],
+        throw: &Vec3,
     ) -> Result<PlannedMotion, PlanFailure> {
-        Err(PlanFailure::NoPath("planner not available in this build".into()))
+        use crate::planning::{Planner, ThrowGoal, ThrowRequest};
+        let t0 = std::time::Instant::now();
+        let mut objs: Vec<&TargetInfo> = vec![carried];
+        objs.extend(others.iter());
+        let world = self.world(&objs)?;
+        let c = self.carried_in(&world, Some(carried));
+        // already lifted off the table by plan_lift
+        let mut p = self.params;
+        p.lift_height = 0.0;
+        let req =
+            ThrowRequest { start: *q, carried: c, support: None, goal: ThrowGoal { point: *throw, approach: None } };
+        let mut rng = self.next_rng();
+        let mut result = Self::outcome(crate::planning::plan_throw(&world, &req, Planner::Workspace, &p, &mut rng));
+        if result.is_err() {
+            let mut rng = self.next_rng();
+            let joint = Self::outcome(crate::planning::plan_throw(&world, &req, Planner::Joint, &p, &mut rng));
+            if joint.is_ok() {
+                result = joint;
+            }
+        }
+        let plan = result?;
+        Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
     }
 
-    /// Path back to the zero pose.
-    pub fn plan_zero(&mut self, _q: &JointVector, _known: &[TargetInfo]) -> Result<PlannedMotion, PlanFailure> {
-        Err(PlanFailure::NoPath("planner not available in this build".into()))
+    /// Path back to the zero pose (hand open, nothing carried), avoiding the known objects.
+    pub fn plan_zero(&mut self, q: &JointVector, known: &[TargetInfo]) -> Result<PlannedMotion, PlanFailure> {
+        let t0 = std::time::Instant::now();
+        self.held = None;
+        let objs: Vec<&TargetInfo> = known.iter().collect();
+        let world = self.world(&objs)?;
+        let mut rng = self.next_rng();
+        let zero = JointVector::zeros();
+        let plan = Self::outcome(crate::planning::plan_to_joints(&world, q, &zero, None, &self.params, &mut rng))?;
+        Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
     }
 }

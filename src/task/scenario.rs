@@ -403,7 +403,7 @@ impl ScenarioFile {
                 // the chips can at the paper's grasp point (-0.587, -0.260, 0.642)
                 entry(Preset::ChipsCan, at(-0.6245, -0.26, 0.0), 1.0),
                 entry(Preset::CookieBox, at(-0.62, 0.05, 20.0), 8.0),
-                entry(Preset::CannedJar, at(-0.52, -0.10, 0.0), 45.0),
+                entry(Preset::CannedJar, at(-0.68, -0.12, 0.0), 45.0),
             ],
         }
     }

@@ -71,6 +71,8 @@ pub struct ScoredObject {
     pub released_over_bin: bool,
     /// In the bin at the last step.
     pub in_bin_now: bool,
+    /// Where it is now (base frame, m).
+    pub position_now: Vec3,
 }
 
 /// The scorer of one run.
@@ -119,6 +121,7 @@ impl Scorer {
                     max_lift_m: 0.0,
                     released_over_bin: false,
                     in_bin_now: false,
+                    position_now: Vec3::zeros(),
                 })
                 .collect(),
             target_object: BTreeMap::new(),
@@ -231,7 +234,16 @@ impl Scorer {
                 } else if let Some((F::SimulationUnstable, r)) = &report.aborted {
                     (F::SimulationUnstable, r.clone())
                 } else if o.released_over_bin {
-                    (F::ThrowMiss, "released above the bin but did not land in it".into())
+                    {
+                        let p = o.position_now;
+                        (
+                            F::ThrowMiss,
+                            format!(
+                                "released above the bin but did not land in it (ended at {:.3}, {:.3}, {:.3} m)",
+                                p.x, p.y, p.z
+                            ),
+                        )
+                    }
                 } else if let Some((stage, reason)) = pipeline {
                     if stage == F::Timeout && o.max_lift_m > 0.05 {
                         (F::Slip, "lifted, then lost before the throw point".into())
@@ -266,6 +278,7 @@ impl Observer for Scorer {
         for o in &mut self.objects {
             let p = sim.object_pose_truth(o.sim_index).translation.vector;
             o.in_bin_now = in_bin(&p);
+            o.position_now = p;
             let lift = p.z - (crate::task::scenario::TABLE_TOP_Z + o.shape.height() / 2.0);
             if lift > o.max_lift_m && p.x > -1.0 {
                 o.max_lift_m = lift;
