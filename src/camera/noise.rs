@@ -179,50 +179,48 @@ impl KinectNoise {
     /// `u_p = u − fx·b/z` on the same row (rectified pair); scanning a row from the right, a
     /// pixel is shadowed when some pixel to its right maps to a smaller projector column.
     pub fn shadow_mask(&self, d: &DepthImage) -> Vec<bool> {
-        let fb = self.intrinsics.fx * self.params.baseline_m;
-        let (w, h) = (d.width, d.height);
-        let mut out = vec![false; w * h];
-        for v in 0..h {
-            let mut min_up = f64::INFINITY;
-            for u in (0..w).rev() {
-                let z = d.data[v * w + u];
-                if !(z.is_finite() && z > 0.0) {
-                    continue;
-                }
-                let up = u as f64 - fb / z as f64;
-                if up > min_up + 1e-6 {
-                    out[v * w + u] = true;
-                } else {
-                    min_up = up;
-                }
-            }
+        let mut out = vec![false; d.width * d.height];
+        if d.width > 0 && d.data.len() == out.len() {
+            self.shadow_rows(d, |k| out[k] = true);
         }
         out
     }
 
     /// A noisy frame from a clean rendered frame (same size). Invalid input pixels stay invalid.
+    ///
+    /// Deterministic in `rng`: it draws one `u64` from it to seed a fast per-frame generator
+    /// (SplitMix64) that feeds the Gaussian draws (ziggurat), three per pixel.
     pub fn apply(&self, clean: &DepthImage, rng: &mut impl Rng) -> DepthImage {
         let (w, h) = (clean.width, clean.height);
         if clean.data.len() != w * h {
             return DepthImage::new(w, h);
         }
         let p = &self.params;
-        let angles = self.angles(clean);
-        let shadow = if p.shadow { self.shadow_mask(clean) } else { vec![false; w * h] };
-        let lateral_scale = self.intrinsics.fx / KINECT_DEPTH_FOCAL_640;
-        let max_inc = p.max_incidence_deg.to_radians();
         let mut out = DepthImage::new(w, h);
+        if w == 0 || h == 0 {
+            return out;
+        }
+        let mut fr = FrameRng(rng.next_u64());
+        let mut lat = vec![0f32; w * h];
+        let mut src = vec![[0f32; 2]; w * h];
+        self.surface_terms(clean, &mut lat, &mut src);
+        if p.shadow {
+            self.shadow_rows(clean, |k| src[k] = [0.0, 0.0]);
+        }
+        let quant = p.quantise.then(|| Quantiser::new(self));
+        let (zmin, zmax) = (p.z_min_m, p.z_max_m);
         for v in 0..h {
-            for u in 0..w {
+            let row = &mut out.data[v * w..(v + 1) * w];
+            let lat_row = &lat[v * w..(v + 1) * w];
+            for (u, (o, &s)) in row.iter_mut().zip(lat_row).enumerate() {
                 let k0 = v * w + u;
-                let theta0 = angles[k0].map(|a| a.0).unwrap_or(0.0);
                 // 1. lateral: sample a displaced neighbour of the clean frame
                 let k = if p.lateral {
-                    let s = sigma_lateral_px640(theta0) * lateral_scale;
-                    let du: f64 = StandardNormal.sample(rng);
-                    let dv: f64 = StandardNormal.sample(rng);
-                    let uu = u as i64 + (du * s).round() as i64;
-                    let vv = v as i64 + (dv * s).round() as i64;
+                    let s = s as f64;
+                    let du: f64 = StandardNormal.sample(&mut fr);
+                    let dv: f64 = StandardNormal.sample(&mut fr);
+                    let uu = u as i64 + round_half_away(du * s);
+                    let vv = v as i64 + round_half_away(dv * s);
                     if uu >= 0 && vv >= 0 && (uu as usize) < w && (vv as usize) < h {
                         vv as usize * w + uu as usize
                     } else {
@@ -231,31 +229,204 @@ impl KinectNoise {
                 } else {
                     k0
                 };
-                let z = clean.data[k] as f64;
-                if !(z.is_finite() && z > 0.0) || shadow[k] {
+                // 2. axial (drawn for every pixel, used where the source is valid)
+                let g: f64 = if p.axial { StandardNormal.sample(&mut fr) } else { 0.0 };
+                let [z, sig] = src[k];
+                if !(z > 0.0) {
                     continue;
                 }
-                let (theta, incidence) = angles[k].unwrap_or((0.0, 0.0));
-                if incidence > max_inc {
-                    continue;
-                }
-                // 2. axial
-                let mut zn = z;
-                if p.axial {
-                    let g: f64 = StandardNormal.sample(rng);
-                    zn += g * sigma_axial(z, theta);
-                }
-                // 3. disparity quantisation
-                if p.quantise {
-                    zn = self.quantise(zn);
-                }
-                // 4. range
-                if zn >= p.z_min_m && zn <= p.z_max_m {
-                    out.data[k0] = zn as f32;
+                let zn = z as f64 + g * sig as f64;
+                // 3. disparity quantisation, 4. range
+                let zq = match &quant {
+                    Some(q) => q.apply(zn),
+                    None => zn,
+                };
+                if zq >= zmin && zq <= zmax {
+                    *o = zq as f32;
                 }
             }
         }
         out
+    }
+
+    /// Per pixel of `d`: the lateral σ in pixels of `d` (from the normal-vs-axis angle of that
+    /// pixel) into `lat`, and `[z, σz]` of the pixel as a lateral source into `src` (`[0, 0]`
+    /// where the depth is invalid or the incidence exceeds the limit; the shadow is applied
+    /// separately). The same normals as [`Self::angles`], computed with cosines in f32.
+    fn surface_terms(&self, d: &DepthImage, lat: &mut [f32], src: &mut [[f32; 2]]) {
+        let k = &self.intrinsics;
+        let p = &self.params;
+        let (w, h) = (d.width, d.height);
+        let pw = w + 2;
+        // depth with a one-pixel invalid border; invalid = 0
+        let mut pad = vec![0f32; pw * (h + 2)];
+        for v in 0..h {
+            let dst = &mut pad[(v + 1) * pw + 1..(v + 1) * pw + 1 + w];
+            for (o, &z) in dst.iter_mut().zip(&d.data[v * w..(v + 1) * w]) {
+                *o = if z > 0.0 && z < f32::INFINITY { z } else { 0.0 };
+            }
+        }
+        let (fx, fy) = (k.fx as f32, k.fy as f32);
+        let (ifx, ify) = (1.0 / fx, 1.0 / fy);
+        // xs[i] = normalised x of column i (i ≤ w: the right neighbour of the last column)
+        let xs: Vec<f32> = (0..=w).map(|i| ((i as f64 - k.cx) / k.fx) as f32).collect();
+        let lat_scale = (k.fx / KINECT_DEPTH_FOCAL_640) as f32;
+        let max_inc = p.max_incidence_deg.to_radians();
+        // invalid iff |cos incidence| < cos_min (acos is decreasing on [0, 1])
+        let cos_min = if max_inc >= std::f64::consts::FRAC_PI_2 {
+            -1.0
+        } else if max_inc < 0.0 {
+            2.0
+        } else {
+            max_inc.cos() as f32
+        };
+        for v in 0..h {
+            let yv = ((v as f64 - k.cy) / k.fy) as f32;
+            let y_dn = ((v as f64 + 1.0 - k.cy) / k.fy) as f32;
+            let up = &pad[v * pw + 1..v * pw + 1 + w];
+            let mid = &pad[(v + 1) * pw..(v + 1) * pw + pw];
+            let dn = &pad[(v + 2) * pw + 1..(v + 2) * pw + 1 + w];
+            let (zl_row, zc_row, zr_row) = (&mid[..w], &mid[1..w + 1], &mid[2..w + 2]);
+            let (x_row, xr_row) = (&xs[..w], &xs[1..w + 1]);
+            let lat_row = &mut lat[v * w..(v + 1) * w];
+            let src_row = &mut src[v * w..(v + 1) * w];
+            for u in 0..w {
+                let (z, zl, zr, zu, zd) = (zc_row[u], zl_row[u], zr_row[u], up[u], dn[u]);
+                let (xn, xr) = (x_row[u], xr_row[u]);
+                // one-sided differences toward the neighbour with the smaller depth jump
+                let right = zr > 0.0 && (!(zl > 0.0) || (zr - z).abs() <= (zl - z).abs());
+                let down = zd > 0.0 && (!(zu > 0.0) || (zd - z).abs() <= (zu - z).abs());
+                let has = z > 0.0 && (zr > 0.0 || zl > 0.0) && (zd > 0.0 || zu > 0.0);
+                // tu = p(a) − p(b) along u with (a, b) = (right, centre) or (centre, left):
+                // (xa·Δ + zb/fx, y·Δ, Δ), Δ = za − zb; tv likewise along v
+                let (du, xa, zbu) = if right { (zr - z, xr, z) } else { (z - zl, xn, zl) };
+                let (dv, ya, zbv) = if down { (zd - z, y_dn, z) } else { (z - zu, yv, zu) };
+                let tu = [xa * du + zbu * ifx, yv * du, du];
+                let tv = [xn * dv, ya * dv + zbv * ify, dv];
+                let n = [tu[1] * tv[2] - tu[2] * tv[1], tu[2] * tv[0] - tu[0] * tv[2], tu[0] * tv[1] - tu[1] * tv[0]];
+                let nn2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+                let ok = has && nn2 > 0.0;
+                let inv_n = 1.0 / nn2.sqrt();
+                let ray_dot = (n[0] * xn + n[1] * yv + n[2]).abs();
+                let inv_ray = 1.0 / (xn * xn + yv * yv + 1.0).sqrt();
+                let c_axis = if ok { (n[2].abs() * inv_n).min(1.0) } else { 1.0 };
+                let c_inc = if ok { (ray_dot * inv_n * inv_ray).min(1.0) } else { 1.0 };
+                let g = theta_ratio(c_axis);
+                lat_row[u] = (0.8 + 0.035 * g) * lat_scale;
+                let zs = z.max(1e-3);
+                let sig = 0.0012 + 0.0019 * (z - 0.4) * (z - 0.4) + 0.0001 / zs.sqrt() * g * g;
+                let valid = z > 0.0 && !(c_inc < cos_min);
+                src_row[u] = if valid { [z, sig] } else { [0.0, 0.0] };
+            }
+        }
+    }
+
+    /// Calls `mark(k)` for every shadowed pixel index `k` (see [`Self::shadow_mask`]).
+    fn shadow_rows(&self, d: &DepthImage, mut mark: impl FnMut(usize)) {
+        let fb = self.intrinsics.fx * self.params.baseline_m;
+        let w = d.width;
+        for (v, row) in d.data.chunks_exact(w).enumerate() {
+            let mut min_up = f64::INFINITY;
+            for (u, &z) in row.iter().enumerate().rev() {
+                if !(z.is_finite() && z > 0.0) {
+                    continue;
+                }
+                let up = u as f64 - fb / z as f64;
+                if up > min_up + 1e-6 {
+                    mark(v * w + u);
+                } else {
+                    min_up = up;
+                }
+            }
+        }
+    }
+}
+
+/// `θ/(π/2 − θ)` with `θ = acos(c)` clamped to `[0, π/2 − 1e-3]` (the g of [`sigma_axial`] and
+/// [`sigma_lateral_px640`]), for `c` in `[0, 1]`, without acos: `π/2 − θ = asin(c)` from the
+/// Cephes single-precision polynomial (relative error ≈ 1e-7), on `[0, 0.5]` directly and above
+/// through `acos(c) = 2·asin(√((1 − c)/2))`.
+#[inline(always)]
+fn theta_ratio(c: f32) -> f32 {
+    use std::f32::consts::FRAC_PI_2;
+    #[inline(always)]
+    fn asin_small(x: f32) -> f32 {
+        let z = x * x;
+        let p = (((4.216_32e-2 * z + 2.418_131e-2) * z + 4.547_002_6e-2) * z + 7.495_300_3e-2) * z + 1.666_675_2e-1;
+        x + x * z * p
+    }
+    let c = c.clamp(0.0, 1.0);
+    let small = c <= 0.5;
+    let s = ((1.0 - c) * 0.5).sqrt();
+    let a_small = asin_small(c); // asin(c), valid for c ≤ 0.5
+    let a_big = 2.0 * asin_small(s); // acos(c), valid for c > 0.5
+    let (theta, rest) = if small { (FRAC_PI_2 - a_small, a_small) } else { (a_big, FRAC_PI_2 - a_big) };
+    if rest < 1e-3 { (FRAC_PI_2 - 1e-3) / 1e-3 } else { theta / rest }
+}
+
+/// Round half away from zero to an integer (as `f64::round`, without the libm call).
+#[inline(always)]
+fn round_half_away(x: f64) -> i64 {
+    let r = (x.abs() + 0.5) as i64;
+    if x < 0.0 { -r } else { r }
+}
+
+/// [`KinectNoise::quantise`] with the disparity → depth step tabulated.
+struct Quantiser {
+    fb: f64,
+    inv_step: f64,
+    step: f64,
+    /// `fb / (q·step)` for disparity index q (0 → 0).
+    table: Vec<f64>,
+}
+
+impl Quantiser {
+    fn new(n: &KinectNoise) -> Self {
+        let fb = n.params.disparity_focal_px * n.params.baseline_m;
+        let step = n.params.disparity_step_px;
+        // disparities of depths down to 0.2·z_min (beyond: computed)
+        let q_max = (fb / (step * (0.2 * n.params.z_min_m).max(1e-3))).clamp(0.0, 16384.0) as usize + 2;
+        let table = (0..q_max).map(|q| if q == 0 { 0.0 } else { fb / (q as f64 * step) }).collect();
+        Self { fb, inv_step: 1.0 / step, step, table }
+    }
+
+    #[inline(always)]
+    fn apply(&self, z: f64) -> f64 {
+        if !(z > 0.0) {
+            return 0.0;
+        }
+        let x = self.fb / z * self.inv_step;
+        let q = (x + 0.5) as usize;
+        match self.table.get(q) {
+            Some(zq) => *zq,
+            None => self.fb / (q as f64 * self.step),
+        }
+    }
+}
+
+/// SplitMix64 (Steele, Lea & Flood 2014): the per-frame generator of [`KinectNoise::apply`].
+struct FrameRng(u64);
+
+impl rand::RngCore for FrameRng {
+    #[inline(always)]
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    #[inline(always)]
+    fn next_u32(&mut self) -> u32 {
+        (self.next_u64() >> 32) as u32
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        for chunk in dst.chunks_mut(8) {
+            let b = self.next_u64().to_le_bytes();
+            chunk.copy_from_slice(&b[..chunk.len()]);
+        }
     }
 }
 
@@ -390,6 +561,104 @@ mod tests {
             }
         }
         assert!(checked > 2000 && beyond > 500, "{checked} pixels checked, {beyond} beyond 80°");
+    }
+
+    /// A clean frame with a tilted plane, a near box with a hole, a sphere and invalid patches.
+    fn busy_scene() -> DepthImage {
+        let k = kinect_depth_intrinsics();
+        let mut d = plane(1.0);
+        for v in 0..k.height {
+            for u in 0..k.width {
+                let (xn, yn) = ((u as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy);
+                // background plane with normal (0.3, -0.5, -1) through (0, 0, 2)
+                let mut z = 2.0 / (1.0 + 0.3 * xn - 0.5 * yn);
+                // sphere r 0.25 centred at (0.2, 0.05, 1.3)
+                let (r, c) = (0.25f64, [0.2f64, 0.05, 1.3]);
+                let dir = [xn, yn, 1.0];
+                let b = dir[0] * c[0] + dir[1] * c[1] + dir[2] * c[2];
+                let dd = dir[0] * dir[0] + dir[1] * dir[1] + 1.0;
+                let disc = b * b - dd * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2] - r * r);
+                if disc >= 0.0 {
+                    z = z.min((b - disc.sqrt()) / dd);
+                }
+                if (40..110).contains(&u)
+                    && (60..200).contains(&v)
+                    && !((70..80).contains(&u) && (100..120).contains(&v))
+                {
+                    z = z.min(1.1);
+                }
+                if (250..260).contains(&u) && (10..20).contains(&v) {
+                    z = 0.0;
+                }
+                d.data[v * k.width + u] = if u == 300 && v == 30 { f32::NAN } else { z as f32 };
+            }
+        }
+        d
+    }
+
+    #[test]
+    fn fast_surface_terms_match_the_acos_reference() {
+        let k = kinect_depth_intrinsics();
+        let n = KinectNoise::new(KinectNoiseParams::default(), k);
+        let d = busy_scene();
+        let reference = n.angles(&d);
+        let (mut lat, mut src) = (vec![0f32; d.data.len()], vec![[0f32; 2]; d.data.len()]);
+        n.surface_terms(&d, &mut lat, &mut src);
+        let scale = k.fx / KINECT_DEPTH_FOCAL_640;
+        let max_inc = 80f64.to_radians();
+        let (mut grazing, mut tilted) = (0, 0);
+        for (i, r) in reference.iter().enumerate() {
+            let z = d.data[i] as f64;
+            let (theta, inc) = r.unwrap_or((0.0, 0.0));
+            let want_lat = sigma_lateral_px640(theta) * scale;
+            assert!((lat[i] as f64 / want_lat - 1.0).abs() < 1e-3, "pixel {i}: σL {} vs {want_lat}", lat[i]);
+            if !(z.is_finite() && z > 0.0) {
+                assert_eq!(src[i], [0.0, 0.0], "pixel {i}");
+                continue;
+            }
+            if (inc - max_inc).abs() < 1e-4 {
+                continue;
+            }
+            tilted += usize::from(theta > 0.3);
+            if inc > max_inc {
+                grazing += 1;
+                assert_eq!(src[i], [0.0, 0.0], "pixel {i} at {inc} rad incidence");
+            } else {
+                let want = sigma_axial(z, theta);
+                assert_eq!(src[i][0] as f64, z, "pixel {i}");
+                assert!((src[i][1] as f64 / want - 1.0).abs() < 1e-3, "pixel {i}: σz {} vs {want}", src[i][1]);
+            }
+        }
+        assert!(grazing > 50 && tilted > 5000, "{grazing} grazing, {tilted} tilted pixels");
+    }
+
+    #[test]
+    fn lateral_shift_crosses_a_step_as_often_as_the_rounded_gaussian() {
+        // near (1.0 m) left of u = 160, far (1.2 m) right of it: no shadow, flat normals. A pixel
+        // beside the step reads the other side when round(N(0,1)·σL) = ±1 toward it:
+        // P(N ≥ 0.5/σL) = P(N ≥ 1.25) = 0.1056 at σL = 0.8·(287.9/575.8) = 0.4 px
+        let k = kinect_depth_intrinsics();
+        let mut d = plane(1.2);
+        for v in 0..k.height {
+            for u in 0..160 {
+                d.data[v * k.width + u] = 1.0;
+            }
+        }
+        let n = KinectNoise::new(KinectNoiseParams::default(), k);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut left_far, mut right_near, mut count) = (0, 0, 0);
+        for _ in 0..20 {
+            let out = n.apply(&d, &mut rng);
+            for v in 5..k.height - 5 {
+                left_far += usize::from(out.data[v * k.width + 159] > 1.1);
+                right_near += usize::from(out.data[v * k.width + 160] < 1.1);
+                count += 1;
+            }
+        }
+        for got in [left_far, right_near] {
+            let f = got as f64 / count as f64;
+            assert!((f - 0.1056).abs() < 0.02, "crossing fraction {f} vs 0.1056");
+        }
     }
 
     #[test]

@@ -1148,7 +1148,8 @@ pub fn plan_throw<R: Rng>(
                     if (t.translation.vector - g.point).norm() <= p.throw_tolerance_position
                         && t.rotation.angle_to(&rot) <= p.throw_tolerance_rotation
                     {
-                        Ok(Vec::new())
+                        // the goal region's node, then straight onto the throw pose itself
+                        cartesian_segment(world, p, q, &goal_pose, &carry).map_err(Some)
                     } else {
                         Err(None)
                     }
@@ -1171,7 +1172,7 @@ pub fn plan_throw<R: Rng>(
                 joint_attempt(world, p, &root, &goals, &checks, attempt_deadline, rng, &mut fails)
             }
         };
-        if let Some((tree_path, _)) = found {
+        if let Some((tree_path, suffix)) = found {
             return finish(
                 world,
                 p,
@@ -1179,7 +1180,7 @@ pub fn plan_throw<R: Rng>(
                 (prefix, lift_cfg),
                 tree_path,
                 &checks,
-                (Vec::new(), carry),
+                (suffix, carry),
                 goal_pose,
                 t0,
                 fails.stats.iterations,

@@ -626,8 +626,22 @@ fn sim_step(
     r
 }
 
+/// Joint error (rad) under which the arm counts as settled at a trajectory's end.
+const SETTLE_RAD: f64 = 0.5e-3;
+/// Longest wait for the arm to settle after a trajectory's end, s.
+const SETTLE_MAX_S: f64 = 0.5;
+
+/// The trajectory's time is up and the arm has settled on its end (joint error below
+/// [`SETTLE_RAD`], or [`SETTLE_MAX_S`] passed): the servos lag a moving reference, and grasping
+/// or releasing before they catch up costs millimetres at the tcp.
 fn follower_done(f: &Follower, sim: &Sim) -> bool {
-    sim.time() - 1e-9 >= f.start() + f.duration()
+    let end = f.start() + f.duration();
+    let t = sim.time();
+    if t - 1e-9 < end {
+        return false;
+    }
+    let err = (sim.arm_q() - f.end()).amax();
+    err < SETTLE_RAD || t - end >= SETTLE_MAX_S
 }
 
 fn person_done(person: &Person, t: f64) -> bool {

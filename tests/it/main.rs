@@ -2,6 +2,7 @@
 //! real EGL renderer and the real pipeline.
 
 mod calibration;
+mod clean;
 mod common;
 mod fk_vs_mujoco;
 mod ik;
