@@ -14,7 +14,10 @@
 
   Dimensions: Aw 0.025, A1 0.050, A2 0.070, A3 0.050, Dw 0.076 m [BH-wiki280 via Aalto].
   Palm cylinder r 0.045 m [kucars; bhand palm_280], height 0.075 m so its face sits just below
-  the proximal axes (Dw). Fingers 0.025 wide x 0.021 thick [HARDWARE §4].
+  the proximal axes (Dw). Fingers 0.022 wide x 0.021 thick: within the 19-25 mm width of
+  [kucars] (HARDWARE §2 "Distal link"), narrower than the 25 mm of HARDWARE §4 so that F3, which
+  passes between F1 and F2 at spread 0 (their axes 0.025 m either side of it), clears them by
+  1.5 mm: at 25 mm the fingertips met edge to edge and stalled on each other around a thin can.
   Masses: palm 0.634, knuckle 0.163 (x2), proximal 0.058 (x3), distal 0.034 (x3) kg [RE2].
   Joint ranges: spread 0..pi [BH-man Table 10], proximal 0..2.443 rad (140 deg),
   distal 0..0.91 rad (52 deg relative, after breakaway [RE2]).
@@ -34,11 +37,11 @@
             solref="0.004 1" solimp="0.95 0.99 0.001" group="1"/>
       <default class="bh_proximal">
         <joint axis="0 -1 0" range="0 2.443"/>
-        <geom size="0.035 0.0125 0.0105" pos="0.035 0 0"/>
+        <geom size="0.035 0.011 0.0105" pos="0.035 0 0"/>
       </default>
       <default class="bh_distal">
         <joint axis="0 -1 0" range="0 0.91"/>
-        <geom size="0.025 0.0125 0.0105" pos="0.025 0 0" rgba="0.3 0.3 0.32 1"/>
+        <geom size="0.025 0.011 0.0105" pos="0.025 0 0" rgba="0.3 0.3 0.32 1"/>
       </default>
       <default class="bh_spread">
         <joint range="0 3.14159" damping="0.05"/>

@@ -117,7 +117,7 @@
   </joint>
   <link name="bh_f1_proximal">
     <inertial><origin xyz="0.035 0 0"/><mass value="0.058"/><inertia ixx="3e-6" ixy="0" ixz="0" iyy="2.6e-5" iyz="0" izz="2.6e-5"/></inertial>
-    <collision><origin xyz="0.035 0 0"/><geometry><box size="0.07 0.025 0.021"/></geometry></collision>
+    <collision><origin xyz="0.035 0 0"/><geometry><box size="0.07 0.022 0.021"/></geometry></collision>
   </link>
   <joint name="bh_f1_distal" type="revolute">
     <parent link="bh_f1_proximal"/><child link="bh_f1_distal"/>
@@ -127,7 +127,7 @@
   </joint>
   <link name="bh_f1_distal">
     <inertial><origin xyz="0.025 0 0"/><mass value="0.034"/><inertia ixx="2e-6" ixy="0" ixz="0" iyy="8e-6" iyz="0" izz="8e-6"/></inertial>
-    <collision><origin xyz="0.025 0 0"/><geometry><box size="0.05 0.025 0.021"/></geometry></collision>
+    <collision><origin xyz="0.025 0 0"/><geometry><box size="0.05 0.022 0.021"/></geometry></collision>
   </link>
   <joint name="bh_f2_spread" type="revolute">
     <parent link="bh_base"/><child link="bh_f2_knuckle"/>
@@ -145,7 +145,7 @@
   </joint>
   <link name="bh_f2_proximal">
     <inertial><origin xyz="0.035 0 0"/><mass value="0.058"/><inertia ixx="3e-6" ixy="0" ixz="0" iyy="2.6e-5" iyz="0" izz="2.6e-5"/></inertial>
-    <collision><origin xyz="0.035 0 0"/><geometry><box size="0.07 0.025 0.021"/></geometry></collision>
+    <collision><origin xyz="0.035 0 0"/><geometry><box size="0.07 0.022 0.021"/></geometry></collision>
   </link>
   <joint name="bh_f2_distal" type="revolute">
     <parent link="bh_f2_proximal"/><child link="bh_f2_distal"/>
@@ -155,7 +155,7 @@
   </joint>
   <link name="bh_f2_distal">
     <inertial><origin xyz="0.025 0 0"/><mass value="0.034"/><inertia ixx="2e-6" ixy="0" ixz="0" iyy="8e-6" iyz="0" izz="8e-6"/></inertial>
-    <collision><origin xyz="0.025 0 0"/><geometry><box size="0.05 0.025 0.021"/></geometry></collision>
+    <collision><origin xyz="0.025 0 0"/><geometry><box size="0.05 0.022 0.021"/></geometry></collision>
   </link>
   <joint name="bh_f3_proximal" type="revolute">
     <parent link="bh_base"/><child link="bh_f3_proximal"/>
@@ -164,7 +164,7 @@
   </joint>
   <link name="bh_f3_proximal">
     <inertial><origin xyz="0.035 0 0"/><mass value="0.058"/><inertia ixx="3e-6" ixy="0" ixz="0" iyy="2.6e-5" iyz="0" izz="2.6e-5"/></inertial>
-    <collision><origin xyz="0.035 0 0"/><geometry><box size="0.07 0.025 0.021"/></geometry></collision>
+    <collision><origin xyz="0.035 0 0"/><geometry><box size="0.07 0.022 0.021"/></geometry></collision>
   </link>
   <joint name="bh_f3_distal" type="revolute">
     <parent link="bh_f3_proximal"/><child link="bh_f3_distal"/>
@@ -174,6 +174,6 @@
   </joint>
   <link name="bh_f3_distal">
     <inertial><origin xyz="0.025 0 0"/><mass value="0.034"/><inertia ixx="2e-6" ixy="0" ixz="0" iyy="8e-6" iyz="0" izz="8e-6"/></inertial>
-    <collision><origin xyz="0.025 0 0"/><geometry><box size="0.05 0.025 0.021"/></geometry></collision>
+    <collision><origin xyz="0.025 0 0"/><geometry><box size="0.05 0.022 0.021"/></geometry></collision>
   </link>
 </robot>

@@ -154,7 +154,12 @@ pub fn run(a: TrialsArgs) -> anyhow::Result<u8> {
                 "trial {:>5} seed {:>20} {:<12} {:>6.1} s   [{done}/{total}, success {rate:.1}%, {:.0} s elapsed]",
                 rec.trial,
                 rec.seed,
-                if rec.success { "ok".to_string() } else { format!("{:?}", rec.failure_stage).to_lowercase() },
+                match rec.failure_stage {
+                    _ if rec.success => "ok".to_string(),
+                    Some(f) =>
+                        serde_json::to_value(f).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(),
+                    None => "failed".to_string(),
+                },
                 rec.wall_time_s,
                 t0.elapsed().as_secs_f64()
             ),

@@ -28,6 +28,12 @@ impl Default for GraspParams {
 }
 
 /// What the hand is doing.
+/// Fraction of the stall torque the three finger motors together must still feel for the hand
+/// to hold an object: the worm drive keeps the fingers where they stalled, so an object that
+/// slid out leaves them in place but unloaded (≈ 0.02 N·m each; the BarrettHand's strain
+/// gauges read the same). A held object keeps 1–4 N·m on them.
+pub const HOLD_TORQUE_FRACTION: f64 = 0.5;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum HandPhase {
     /// Open at the open angle (or opening toward it).
@@ -82,6 +88,7 @@ impl HandController {
     pub fn holding_object(&self, state: &HandState) -> bool {
         self.phase == HandPhase::Holding
             && (0..3).all(|i| self.stalled[i] && state.proximal[i] < self.params.closed_on_air_angle)
+            && state.finger_torque.iter().sum::<f64>() >= HOLD_TORQUE_FRACTION * self.params.stall_torque
     }
 
     /// True once the hand is open again.

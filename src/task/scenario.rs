@@ -16,11 +16,18 @@ pub const TABLE_TOP_Z: f64 = 0.53;
 pub const TABLE_X: (f64, f64) = (-0.95, -0.35);
 /// See [`TABLE_X`].
 pub const TABLE_Y: (f64, f64) = (-0.50, 0.30);
-/// Region of the table where objects are placed when a scenario says `"random"` (and where the
-/// arm serves every yaw), m.
-pub const SERVED_X: (f64, f64) = (-0.75, -0.45);
+/// Region of the table the arm serves, m: object centres put here can be side-grasped from the
+/// arm's side (approach within ±30° of −x, measured with `kinect-grasp ik` over a grid at the
+/// grasp heights). Nearer the base (x > −0.60) the hand has no room between the arm and the
+/// object; beyond x = −0.78 and y outside [−0.30, 0.15] the reach runs out for turned boxes.
+/// `"random"` placements and the default trial distribution use it.
+pub const SERVED_X: (f64, f64) = (-0.78, -0.60);
 /// See [`SERVED_X`].
-pub const SERVED_Y: (f64, f64) = (-0.40, 0.15);
+pub const SERVED_Y: (f64, f64) = (-0.30, 0.15);
+/// Yaw range the arm serves for boxes, degrees: their grasp faces are the ends of the long axis,
+/// reachable while that axis points within ±30° of the arm (a box is symmetric under a half
+/// turn, so this covers 150°..210° too). Cylinders are served at any yaw.
+pub const SERVED_BOX_YAW_DEG: f64 = 30.0;
 /// Widest object the BarrettHand can close around (across the grasped face), m.
 pub const MAX_GRASP_WIDTH: f64 = 0.09;
 /// Lowest object a side grasp can take: the palm (r 0.045 m) must clear the table at half height.
@@ -327,7 +334,15 @@ impl ScenarioFile {
                     for _ in 0..500 {
                         let x = rng.random_range(SERVED_X.0..SERVED_X.1);
                         let y = rng.random_range(SERVED_Y.0..SERVED_Y.1);
-                        let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+                        let yaw = match shape {
+                            ObjectShape::Box { .. } => {
+                                let m = SERVED_BOX_YAW_DEG.to_radians();
+                                rng.random_range(-m..=m)
+                            }
+                            ObjectShape::Cylinder { .. } => {
+                                rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
+                            }
+                        };
                         let p = table_pose(&shape, x, y, yaw);
                         if placed.iter().all(|(c, rr)| (c.xy() - p.translation.vector.xy()).norm() >= r + rr + 0.04) {
                             pose = Some(p);

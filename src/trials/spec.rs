@@ -4,8 +4,8 @@
 //! trial's own seed.
 
 use crate::task::scenario::{
-    MAX_GRASP_WIDTH, MAX_MASS, MIN_SIDE_GRASP_HEIGHT, NoiseKind, ObjectEntry, Placement, Preset, ScenarioFile, TABLE_X,
-    TABLE_Y,
+    MAX_GRASP_WIDTH, MAX_MASS, MIN_SIDE_GRASP_HEIGHT, NoiseKind, ObjectEntry, Placement, Preset, SERVED_BOX_YAW_DEG,
+    SERVED_X, SERVED_Y, ScenarioFile, TABLE_X, TABLE_Y, footprint_radius, grasp_width,
 };
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -63,6 +63,9 @@ pub struct SpecObject {
     /// Relative weight when drawing.
     #[serde(default = "one")]
     pub weight: f64,
+    /// This object's yaw range, degrees (overrides the spec's `yaw_deg`).
+    #[serde(default)]
+    pub yaw_deg: Option<[f64; 2]>,
 }
 
 fn one() -> f64 {
@@ -94,9 +97,12 @@ pub struct TrialSpec {
     /// Region y range, m.
     #[serde(default = "default_region_y")]
     pub region_y: [f64; 2],
-    /// Yaw range, degrees.
+    /// Yaw range, degrees (objects may set their own).
     #[serde(default = "default_yaw")]
     pub yaw_deg: [f64; 2],
+    /// Free gap kept between the footprints of a trial's objects, m (room for the hand).
+    #[serde(default = "default_clearance")]
+    pub clearance_m: f64,
     /// Arrival of the first object, s.
     #[serde(default = "default_first")]
     pub first_arrival_s: [f64; 2],
@@ -127,6 +133,9 @@ fn paper_objects() -> Vec<SpecObject> {
             mass: None,
             color: None,
             weight: 1.0,
+            // boxes are served with the long axis within ±30° of the arm (see SERVED_BOX_YAW_DEG)
+            yaw_deg: matches!(p.body().0, crate::sim::ObjectShape::Box { .. })
+                .then_some([-SERVED_BOX_YAW_DEG, SERVED_BOX_YAW_DEG]),
         })
         .collect()
 }
@@ -143,13 +152,16 @@ fn default_friction() -> [f64; 2] {
     [0.5, 1.0]
 }
 fn default_region_x() -> [f64; 2] {
-    [-0.75, -0.45]
+    [SERVED_X.0, SERVED_X.1]
 }
 fn default_region_y() -> [f64; 2] {
-    [-0.40, 0.15]
+    [SERVED_Y.0, SERVED_Y.1]
 }
 fn default_yaw() -> [f64; 2] {
     [-180.0, 180.0]
+}
+fn default_clearance() -> f64 {
+    0.03
 }
 fn default_first() -> [f64; 2] {
     [0.5, 2.0]
@@ -220,6 +232,9 @@ impl TrialSpec {
         if !range_ok(self.yaw_deg, -360.0, 360.0) {
             return Err(format!("yaw_deg = {:?}: need an increasing range within [-360, 360]", self.yaw_deg));
         }
+        if !(self.clearance_m >= 0.0 && self.clearance_m <= 0.5) {
+            return Err(format!("clearance_m = {}: must be in [0, 0.5] m", self.clearance_m));
+        }
         if !range_ok(self.first_arrival_s, 0.0, 600.0) || !range_ok(self.arrival_gap_s, 0.0, 600.0) {
             return Err("first_arrival_s / arrival_gap_s: need increasing ranges within [0, 600] s".into());
         }
@@ -233,6 +248,9 @@ impl TrialSpec {
             let at = format!("objects[{i}]");
             if !(o.weight > 0.0 && o.weight.is_finite()) {
                 return Err(format!("{at}.weight = {}: must be > 0", o.weight));
+            }
+            if let Some(y) = o.yaw_deg.filter(|y| !range_ok(*y, -360.0, 360.0)) {
+                return Err(format!("{at}.yaw_deg = {y:?}: need an increasing range within [-360, 360]"));
             }
             let e = self.entry(o, i, 1.0, 1.0, 0.8, Placement::At { x: 0.0, y: 0.0, yaw_deg: 0.0 }, 0.0);
             let (shape, mass, _) = e.shape().map_err(|m| format!("{at}.{m}"))?;
@@ -313,6 +331,7 @@ impl TrialSpec {
         let total: f64 = self.objects.iter().map(|o| o.weight).sum();
         let mut t = rng.random_range(self.first_arrival_s[0]..=self.first_arrival_s[1]);
         let mut objects = Vec::with_capacity(n);
+        let mut placed: Vec<(f64, f64, f64)> = Vec::new();
         for k in 0..n {
             let mut pick = rng.random_range(0.0..total);
             let mut idx = 0;
@@ -324,21 +343,39 @@ impl TrialSpec {
                 pick -= o.weight;
                 idx = i;
             }
-            let size_scale = 1.0 + rng.random_range(-self.size_jitter..=self.size_jitter);
+            let o = &self.objects[idx];
+            // size: jitter within the range, redrawn while the hand could not take it
+            let nominal = self.entry(o, k, 1.0, 1.0, 0.8, Placement::At { x: 0.0, y: 0.0, yaw_deg: 0.0 }, 0.0);
+            let nominal_shape = nominal.shape().map(|s| s.0).ok();
+            let mut size_scale = 1.0;
+            for _ in 0..100 {
+                size_scale = 1.0 + rng.random_range(-self.size_jitter..=self.size_jitter);
+                let fits = nominal_shape.as_ref().is_none_or(|sh| {
+                    grasp_width(sh) * size_scale <= MAX_GRASP_WIDTH && sh.height() * size_scale >= MIN_SIDE_GRASP_HEIGHT
+                });
+                if fits {
+                    break;
+                }
+            }
             let mass_scale = 1.0 + rng.random_range(-self.mass_jitter..=self.mass_jitter);
             let friction = rng.random_range(self.friction[0]..=self.friction[1]);
-            let x = rng.random_range(self.region_x[0]..=self.region_x[1]);
-            let y = rng.random_range(self.region_y[0]..=self.region_y[1]);
-            let yaw = rng.random_range(self.yaw_deg[0]..=self.yaw_deg[1]);
-            objects.push(self.entry(
-                &self.objects[idx],
-                k,
-                size_scale,
-                mass_scale,
-                friction,
-                Placement::At { x, y, yaw_deg: yaw },
-                t,
-            ));
+            // place: uniform over the region, redrawn while it would crowd an earlier object
+            let r = nominal_shape.as_ref().map(footprint_radius).unwrap_or(0.05) * size_scale;
+            let (mut x, mut y) = (self.region_x[0], self.region_y[0]);
+            for _ in 0..200 {
+                x = rng.random_range(self.region_x[0]..=self.region_x[1]);
+                y = rng.random_range(self.region_y[0]..=self.region_y[1]);
+                if placed
+                    .iter()
+                    .all(|(px, py, pr)| ((x - px).powi(2) + (y - py).powi(2)).sqrt() >= r + pr + self.clearance_m)
+                {
+                    break;
+                }
+            }
+            placed.push((x, y, r));
+            let yr = o.yaw_deg.unwrap_or(self.yaw_deg);
+            let yaw = rng.random_range(yr[0]..=yr[1]);
+            objects.push(self.entry(o, k, size_scale, mass_scale, friction, Placement::At { x, y, yaw_deg: yaw }, t));
             t += rng.random_range(self.arrival_gap_s[0]..=self.arrival_gap_s[1]);
         }
         let last = objects.last().map(|o| o.arrive_s).unwrap_or(0.0);
