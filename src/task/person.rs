@@ -22,6 +22,13 @@ const RISE: f64 = 0.6;
 const WITHDRAW: f64 = 1.5;
 /// Height above the table the object is let go from, m.
 const DROP: f64 = 0.003;
+/// The person does not reach in while the robot's hand or wrist is within this horizontal
+/// distance of the spot (m): people keep clear of a moving arm.
+const KEEP_CLEAR: f64 = 0.30;
+/// How long the person waits before looking again, s.
+const WAIT_STEP: f64 = 0.5;
+/// Longest the person waits for the arm to leave, s; then the object is brought anyway.
+const MAX_WAIT: f64 = 30.0;
 
 /// One delivery: object index in the sim, its table pose and height.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,6 +60,7 @@ pub struct Person {
     deliveries: Vec<Delivery>,
     started: Vec<bool>,
     released: Vec<bool>,
+    waited: Vec<f64>,
 }
 
 fn smooth(s: f64) -> f64 {
@@ -74,7 +82,23 @@ impl Person {
             free_at = d.start + Self::duration();
         }
         let n = deliveries.len();
-        Self { deliveries, started: vec![false; n], released: vec![false; n] }
+        Self { deliveries, started: vec![false; n], released: vec![false; n], waited: vec![0.0; n] }
+    }
+
+    /// True when the robot's hand and wrist keep [`KEEP_CLEAR`] from the spot `c` (the person
+    /// looks at the arm: the simulated world, not the pipeline).
+    fn arm_clear(sim: &Sim, c: &Vec3) -> bool {
+        let tcp = sim.tcp_pose_truth();
+        let wrist = tcp * nalgebra::Point3::new(0.0, 0.0, -0.25);
+        [tcp.translation.vector, wrist.coords].iter().all(|p| (p.xy() - c.xy()).norm() >= KEEP_CLEAR)
+    }
+
+    /// Puts delivery `k` and every later one off by `dt` seconds (one person, in order).
+    fn postpone(&mut self, k: usize, dt: f64) {
+        self.waited[k] += dt;
+        for d in &mut self.deliveries[k..] {
+            d.start += dt;
+        }
     }
 
     /// Duration of one delivery, s.
@@ -120,6 +144,10 @@ impl Person {
             let start = Vec3::new(START_X, c.y, START_Z.max(top + 0.35));
             let above = Vec3::new(c.x, c.y, top + GRIP_ABOVE_TOP + 0.12);
             let down = Vec3::new(c.x, c.y, top + GRIP_ABOVE_TOP + DROP);
+            if !self.started[k] && self.waited[k] < MAX_WAIT && !Self::arm_clear(sim, &c) {
+                self.postpone(k, WAIT_STEP);
+                continue;
+            }
             if !self.started[k] {
                 // the person picks the object up out of view and grips it
                 self.started[k] = true;

@@ -188,6 +188,11 @@ pub struct Motion {
     held: Option<Held>,
 }
 
+/// Pitch of the grasp approach below the horizontal, degrees, tried in order: the paper's side
+/// approach first; a low object whose side approach puts the wrist into the table is taken
+/// from slightly above.
+const GRASP_TILTS_DEG: [f64; 3] = [0.0, 20.0, 35.0];
+
 /// Name of a detected object's obstacle in the planner's world.
 fn obstacle_name(id: usize) -> String {
     format!("object_{id}")
@@ -279,22 +284,38 @@ impl Motion {
         objs.extend(others.iter());
         let world = self.world(&objs)?;
         let target_id = world.obstacle_id(&obstacle_name(target.id));
-        let approach = -target.normal;
         let centre = target.base_centre + Vec3::new(0.0, 0.0, object_height(target) / 2.0);
-        let depth = (centre - target.grasp_point).dot(&approach).max(0.0);
-        let goal = GraspGoal::new(target.grasp_point, approach, depth);
-        let req = GraspRequest { start: *q, goal, target: target_id };
-        let mut rng = self.next_rng();
-        let mut result =
-            Self::outcome(crate::planning::plan_grasp(&world, &req, Planner::Workspace, &self.params, &mut rng));
-        if result.is_err() {
-            let mut rng = self.next_rng();
-            let joint =
-                Self::outcome(crate::planning::plan_grasp(&world, &req, Planner::Joint, &self.params, &mut rng));
-            if joint.is_ok() {
-                result = joint;
+        let mut found: Option<Box<crate::planning::Plan>> = None;
+        // the side approach's failure is the one reported: it is what people expect
+        let mut side_failure: Option<PlanFailure> = None;
+        'tilts: for tilt in GRASP_TILTS_DEG {
+            // the side approach −n pitched down by `tilt` (same grasp point, fingers still
+            // closing horizontally): lifts the wrist off the table for low objects
+            let b = tilt.to_radians();
+            let approach = -target.normal * b.cos() - Vec3::z() * b.sin();
+            let depth = (centre - target.grasp_point).dot(&approach).max(0.0);
+            let goal = GraspGoal::new(target.grasp_point, approach, depth);
+            let req = GraspRequest { start: *q, goal, target: target_id };
+            let mut budget_spent = false;
+            for planner in [Planner::Workspace, Planner::Joint] {
+                let mut rng = self.next_rng();
+                match Self::outcome(crate::planning::plan_grasp(&world, &req, planner, &self.params, &mut rng)) {
+                    Ok(p) => {
+                        found = Some(p);
+                        break 'tilts;
+                    }
+                    Err(e) => {
+                        budget_spent |= matches!(e, PlanFailure::NoPath(_));
+                        side_failure.get_or_insert(e);
+                    }
+                }
+            }
+            // a search that ran out of budget is not helped by another tilt
+            if budget_spent {
+                break;
             }
         }
+        let result = found.ok_or_else(|| side_failure.unwrap_or(PlanFailure::Unreachable("no approach tried".into())));
         let plan = result?;
         self.held = Some(Held { id: target.id, tcp_at_grasp: plan.goal_pose });
         let (to_pre, approach) = plan.split();
@@ -327,7 +348,18 @@ impl Motion {
         let world = self.world(&objs)?;
         let c = self.carried_in(&world, carried);
         let support = world.obstacle_id("table_top");
-        let plan = Self::outcome(crate::planning::plan_lift(&world, q, dz, c, support, &self.params))?;
+        // a straight lift the wrist cannot make in full is made in part: the throw plan starts
+        // from wherever it ends
+        let mut plan = Self::outcome(crate::planning::plan_lift(&world, q, dz, c, support, &self.params));
+        for part in [0.5, 0.25] {
+            if plan.is_ok() {
+                break;
+            }
+            if let Ok(p) = Self::outcome(crate::planning::plan_lift(&world, q, dz * part, c, support, &self.params)) {
+                plan = Ok(p);
+            }
+        }
+        let plan = plan?;
         Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
     }
 

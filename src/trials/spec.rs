@@ -361,17 +361,20 @@ impl TrialSpec {
             let friction = rng.random_range(self.friction[0]..=self.friction[1]);
             // place: uniform over the region, redrawn while it would crowd an earlier object
             let r = nominal_shape.as_ref().map(footprint_radius).unwrap_or(0.05) * size_scale;
-            let (mut x, mut y) = (self.region_x[0], self.region_y[0]);
+            let mut spot = None;
             for _ in 0..200 {
-                x = rng.random_range(self.region_x[0]..=self.region_x[1]);
-                y = rng.random_range(self.region_y[0]..=self.region_y[1]);
-                if placed
+                let x = rng.random_range(self.region_x[0]..=self.region_x[1]);
+                let y = rng.random_range(self.region_y[0]..=self.region_y[1]);
+                let free = placed
                     .iter()
-                    .all(|(px, py, pr)| ((x - px).powi(2) + (y - py).powi(2)).sqrt() >= r + pr + self.clearance_m)
-                {
+                    .all(|(px, py, pr)| ((x - px).powi(2) + (y - py).powi(2)).sqrt() >= r + pr + self.clearance_m);
+                if free {
+                    spot = Some((x, y));
                     break;
                 }
             }
+            // no free place left in the region: the trial brings the objects that fit
+            let Some((x, y)) = spot else { break };
             placed.push((x, y, r));
             let yr = o.yaw_deg.unwrap_or(self.yaw_deg);
             let yaw = rng.random_range(yr[0]..=yr[1]);
@@ -383,7 +386,7 @@ impl TrialSpec {
             seed,
             noise: self.noise,
             camera_hz: self.camera_hz,
-            max_time_s: last + self.time_per_object_s * n as f64,
+            max_time_s: last + self.time_per_object_s * objects.len() as f64,
             objects,
         }
     }
