@@ -13,3 +13,4 @@ mod planning;
 mod render;
 mod servos;
 mod task;
+mod trials;

@@ -1,0 +1,78 @@
+//! The CI regression gate: a fixed-seed batch of headless grasp trials (real MuJoCo, renderer,
+//! Kinect noise, detector, planner and controller) must not fall more than 5 points below the
+//! success rate measured over 500 trials, and the same seeds must give the same outcomes
+//! whatever the number of workers.
+
+use super::common::*;
+use std::path::Path;
+
+/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit ffa7673: 0.80
+/// (80.3 % over the first 358 trials while the batch ran; see the issue note for the final
+/// count). The gate's own 30 trials (the batch's first 30) scored 25/30 at ffa7673 and 28/30
+/// at c557110.
+const RATE_500: f64 = 0.80;
+/// Trials in the gate and its batch seed.
+const N: usize = 30;
+const SEED: &str = "1";
+
+fn run_batch(out: &Path, n: usize, jobs: usize) -> Vec<serde_json::Value> {
+    let o = std::process::Command::new(bin())
+        .args(["trials", "--n", &n.to_string(), "--seed", SEED, "--jobs", &jobs.to_string(), "--out"])
+        .arg(out)
+        .output()
+        .expect("runs");
+    assert!(
+        o.status.success(),
+        "exit {:?}\n{}\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out).expect("results written");
+    let mut lines: Vec<serde_json::Value> =
+        text.lines().map(|l| serde_json::from_str(l).expect("every line is JSON")).collect();
+    lines.sort_by_key(|l| l["trial"].as_u64());
+    lines
+}
+
+/// An outcome line without what depends on the machine's speed (wall times, planning times).
+fn outcome(line: &serde_json::Value) -> serde_json::Value {
+    let mut l = line.clone();
+    if let Some(m) = l.as_object_mut() {
+        for k in ["wall_time_s", "profile", "started_unix_s", "finished_unix_s"] {
+            m.remove(k);
+        }
+        if let Some(objs) = m.get_mut("objects").and_then(|o| o.as_array_mut()) {
+            for o in objs {
+                if let Some(o) = o.as_object_mut() {
+                    o.remove("planning_ms");
+                }
+            }
+        }
+    }
+    l
+}
+
+#[test]
+fn fixed_seed_trials_hold_the_measured_success_rate_and_are_deterministic() {
+    let dir = std::env::temp_dir().join(format!("kg-trials-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let a = run_batch(&dir.join("a.jsonl"), N, 2);
+    assert_eq!(a.len(), N, "one line per trial");
+    let successes = a.iter().filter(|l| l["success"] == true).count();
+    let rate = successes as f64 / N as f64;
+    println!("fixed-seed gate: {successes}/{N} = {rate:.3} (500-trial rate {RATE_500}, floor {:.3})", RATE_500 - 0.05);
+    let failed: Vec<String> =
+        a.iter().filter(|l| l["success"] != true).map(|l| format!("{} ({})", l["seed"], l["failure_stage"])).collect();
+    assert!(
+        rate >= RATE_500 - 0.05,
+        "success {successes}/{N} = {rate:.3} is more than 5 points below the 500-trial rate {RATE_500}; failed: {failed:?}"
+    );
+    // the same seeds again on one worker: identical outcome lines
+    let k = 8;
+    let b = run_batch(&dir.join("b.jsonl"), k, 1);
+    for (x, y) in a.iter().take(k).zip(&b) {
+        assert_eq!(outcome(x), outcome(y), "trial {} differs between --jobs 2 and --jobs 1", x["trial"]);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
