@@ -6,11 +6,10 @@
 use super::common::*;
 use std::path::Path;
 
-/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit ffa7673: 0.80
-/// (80.3 % over the first 358 trials while the batch ran; see the issue note for the final
-/// count). The gate's own 30 trials (the batch's first 30) scored 25/30 at ffa7673 and 28/30
-/// at c557110.
-const RATE_500: f64 = 0.80;
+/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit ffa7673: 406/500 =
+/// 0.812 (Wilson 95 %: 0.775..0.844). The gate's own 30 trials (that batch's first 30) scored
+/// 25/30 at ffa7673 and 28/30 at c557110 (the person keeps clear of the arm, tilted approaches).
+const RATE_500: f64 = 0.812;
 /// Trials in the gate and its batch seed.
 const N: usize = 30;
 const SEED: &str = "1";
