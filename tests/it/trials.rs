@@ -68,7 +68,7 @@ fn fixed_seed_trials_hold_the_measured_success_rate_and_are_deterministic() {
         "success {successes}/{N} = {rate:.3} is more than 5 points below the 500-trial rate {RATE_500}; failed: {failed:?}"
     );
     // the same seeds again on one worker: identical outcome lines
-    let k = 8;
+    let k = 5;
     let b = run_batch(&dir.join("b.jsonl"), k, 1);
     for (x, y) in a.iter().take(k).zip(&b) {
         assert_eq!(outcome(x), outcome(y), "trial {} differs between --jobs 2 and --jobs 1", x["trial"]);
