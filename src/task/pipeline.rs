@@ -265,6 +265,29 @@ impl Motion {
         }
     }
 
+    /// The paper's workspace RRT, then, when it finds nothing, the joint-space RRT-Connect on
+    /// the same problem (the paper re-plans once before giving up), each with its own seeded
+    /// RNG. On failure: the workspace planner's reason, and whether either ran out of budget.
+    fn workspace_then_joint(
+        &mut self,
+        mut plan: impl FnMut(crate::planning::Planner, &mut rand_chacha::ChaCha8Rng) -> crate::planning::PlanOutcome,
+    ) -> Result<Box<crate::planning::Plan>, (PlanFailure, bool)> {
+        use crate::planning::Planner;
+        let mut first: Option<PlanFailure> = None;
+        let mut budget_spent = false;
+        for planner in [Planner::Workspace, Planner::Joint] {
+            let mut rng = self.next_rng();
+            match Self::outcome(plan(planner, &mut rng)) {
+                Ok(p) => return Ok(p),
+                Err(e) => {
+                    budget_spent |= matches!(e, PlanFailure::NoPath(_));
+                    first.get_or_insert(e);
+                }
+            }
+        }
+        Err((first.unwrap_or(PlanFailure::NoPath("no planner ran".into())), budget_spent))
+    }
+
     fn motion(t: crate::planning::Trajectory, ms: f64) -> PlannedMotion {
         PlannedMotion { trajectory: Box::new(Timed(t)), planning_ms: ms }
     }
@@ -278,7 +301,7 @@ impl Motion {
         target: &TargetInfo,
         others: &[TargetInfo],
     ) -> Result<(PlannedMotion, PlannedMotion), PlanFailure> {
-        use crate::planning::{GraspGoal, GraspRequest, Planner};
+        use crate::planning::{GraspGoal, GraspRequest};
         let t0 = std::time::Instant::now();
         let mut objs: Vec<&TargetInfo> = vec![target];
         objs.extend(others.iter());
@@ -296,20 +319,19 @@ impl Motion {
             let depth = (centre - target.grasp_point).dot(&approach).max(0.0);
             let goal = GraspGoal::new(target.grasp_point, approach, depth);
             let req = GraspRequest { start: *q, goal, target: target_id };
-            let mut budget_spent = false;
-            for planner in [Planner::Workspace, Planner::Joint] {
-                let mut rng = self.next_rng();
-                match Self::outcome(crate::planning::plan_grasp(&world, &req, planner, &self.params, &mut rng)) {
-                    Ok(p) => {
-                        found = Some(p);
-                        break 'tilts;
-                    }
-                    Err(e) => {
-                        budget_spent |= matches!(e, PlanFailure::NoPath(_));
-                        side_failure.get_or_insert(e);
-                    }
+            let params = self.params;
+            let budget_spent = match self
+                .workspace_then_joint(|planner, rng| crate::planning::plan_grasp(&world, &req, planner, &params, rng))
+            {
+                Ok(p) => {
+                    found = Some(p);
+                    break 'tilts;
                 }
-            }
+                Err((e, budget_spent)) => {
+                    side_failure.get_or_insert(e);
+                    budget_spent
+                }
+            };
             // a search that ran out of budget is not helped by another tilt
             if budget_spent {
                 break;
@@ -371,7 +393,7 @@ impl Motion {
         others: &[TargetInfo],
         throw: &Vec3,
     ) -> Result<PlannedMotion, PlanFailure> {
-        use crate::planning::{Planner, ThrowGoal, ThrowRequest};
+        use crate::planning::{ThrowGoal, ThrowRequest};
         let t0 = std::time::Instant::now();
         let mut objs: Vec<&TargetInfo> = vec![carried];
         objs.extend(others.iter());
@@ -382,16 +404,9 @@ impl Motion {
         p.lift_height = 0.0;
         let req =
             ThrowRequest { start: *q, carried: c, support: None, goal: ThrowGoal { point: *throw, approach: None } };
-        let mut rng = self.next_rng();
-        let mut result = Self::outcome(crate::planning::plan_throw(&world, &req, Planner::Workspace, &p, &mut rng));
-        if result.is_err() {
-            let mut rng = self.next_rng();
-            let joint = Self::outcome(crate::planning::plan_throw(&world, &req, Planner::Joint, &p, &mut rng));
-            if joint.is_ok() {
-                result = joint;
-            }
-        }
-        let plan = result?;
+        let plan = self
+            .workspace_then_joint(|planner, rng| crate::planning::plan_throw(&world, &req, planner, &p, rng))
+            .map_err(|(e, _)| e)?;
         Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
     }
 
