@@ -14,4 +14,4 @@ pub mod noise;
 pub use extrinsics::{CalibrationFileError, CameraCalibration};
 pub use image::{DepthImage, GrayImage, RgbImage};
 pub use intrinsics::{Intrinsics, kinect_depth_intrinsics, kinect_ir_intrinsics, kinect_rgb_intrinsics};
-pub use noise::{KinectNoise, KinectNoiseParams, NoiseKind};
+pub use noise::{KinectNoise, KinectNoiseParams, NoiseBuffers, NoiseKind};

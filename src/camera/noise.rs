@@ -13,8 +13,8 @@
 use super::image::DepthImage;
 use super::intrinsics::{Intrinsics, KINECT_DEPTH_FOCAL_640};
 use rand::Rng;
-use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
 
 /// Which noise a simulated Kinect frame gets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -96,6 +96,21 @@ pub struct KinectNoise {
     pub params: KinectNoiseParams,
     /// Intrinsics of the frames it is applied to.
     pub intrinsics: Intrinsics,
+}
+
+/// The per-pixel surface terms of the last frame a [`KinectNoise`] read, kept between frames by
+/// [`KinectNoise::apply_with`] (a camera watching a mostly static table).
+#[derive(Debug, Clone, Default)]
+pub struct NoiseBuffers {
+    /// The model the terms were computed with.
+    model: Option<KinectNoise>,
+    width: usize,
+    /// The last clean frame.
+    prev: Vec<f32>,
+    /// Lateral σ per pixel.
+    lat: Vec<f32>,
+    /// `[z, σz]` per pixel as a lateral source (`[0, 0]`: invalid or shadowed).
+    src: Vec<[f32; 2]>,
 }
 
 impl KinectNoise {
@@ -189,8 +204,17 @@ impl KinectNoise {
     /// A noisy frame from a clean rendered frame (same size). Invalid input pixels stay invalid.
     ///
     /// Deterministic in `rng`: it draws one `u64` from it to seed a fast per-frame generator
-    /// (SplitMix64) that feeds the Gaussian draws (ziggurat), three per pixel.
+    /// (SplitMix64) whose every output gives one pixel its three standard normal deviates
+    /// (lateral u, lateral v, axial) through [`normal_cells`].
     pub fn apply(&self, clean: &DepthImage, rng: &mut impl Rng) -> DepthImage {
+        self.apply_with(clean, rng, &mut NoiseBuffers::default())
+    }
+
+    /// [`Self::apply`] for a stream of frames: `buf` keeps the per-pixel surface terms (normals,
+    /// σ, validity, shadow) of the previous frame, and only the rows whose clean depth changed,
+    /// or whose neighbour rows changed (the normals look one pixel up and down), are recomputed.
+    /// The output is bit for bit that of [`Self::apply`] with the same `rng`.
+    pub fn apply_with(&self, clean: &DepthImage, rng: &mut impl Rng, buf: &mut NoiseBuffers) -> DepthImage {
         let (w, h) = (clean.width, clean.height);
         if clean.data.len() != w * h {
             return DepthImage::new(w, h);
@@ -201,48 +225,75 @@ impl KinectNoise {
             return out;
         }
         let mut fr = FrameRng(rng.next_u64());
-        let mut lat = vec![0f32; w * h];
-        let mut src = vec![[0f32; 2]; w * h];
-        self.surface_terms(clean, &mut lat, &mut src);
-        if p.shadow {
-            self.shadow_rows(clean, |k| src[k] = [0.0, 0.0]);
+        let fresh = buf.prev.len() != w * h || buf.width != w || buf.model != Some(*self);
+        let mut dirty = vec![fresh; h];
+        if !fresh {
+            let changed: Vec<bool> = clean
+                .data
+                .chunks_exact(w)
+                .zip(buf.prev.chunks_exact(w))
+                .map(|(a, b)| a.iter().zip(b).any(|(x, y)| x.to_bits() != y.to_bits()))
+                .collect();
+            for v in 0..h {
+                dirty[v] = changed[v] || (v > 0 && changed[v - 1]) || (v + 1 < h && changed[v + 1]);
+            }
+        } else {
+            buf.lat = vec![0f32; w * h];
+            buf.src = vec![[0f32; 2]; w * h];
+            buf.width = w;
+            buf.model = Some(*self);
         }
+        buf.prev.clear();
+        buf.prev.extend_from_slice(&clean.data);
+        let NoiseBuffers { lat, src, .. } = buf;
+        self.surface_terms(clean, lat, src, &dirty);
+        if p.shadow {
+            for (v, row) in clean.data.chunks_exact(w).enumerate() {
+                if dirty[v] {
+                    self.shadow_row(row, |u| src[v * w + u] = [0.0, 0.0]);
+                }
+            }
+        }
+        let (lat, src) = (&buf.lat, &buf.src);
         let quant = p.quantise.then(|| Quantiser::new(self));
-        let (zmin, zmax) = (p.z_min_m, p.z_max_m);
+        let (zmin, zmax) = (p.z_min_m as f32, p.z_max_m as f32);
+        let nq = normal_cells();
+        const M: u64 = (1 << NORMAL_BITS) - 1;
+        let (lateral, axial) = (p.lateral, p.axial);
+        let (wi, hi) = (w as i32, h as i32);
+        // per row: first the source pixel and the axial deviate of every pixel (independent
+        // chains of table loads and arithmetic), then the gathers, quantisation and stores
+        let mut pick = vec![0u32; w];
+        let mut dev = vec![0f32; w];
         for v in 0..h {
-            let row = &mut out.data[v * w..(v + 1) * w];
             let lat_row = &lat[v * w..(v + 1) * w];
-            for (u, (o, &s)) in row.iter_mut().zip(lat_row).enumerate() {
-                let k0 = v * w + u;
+            for (u, ((kk, g), &s)) in pick.iter_mut().zip(dev.iter_mut()).zip(lat_row).enumerate() {
+                let r = fr.next_u64();
+                let k0 = (v * w + u) as u32;
                 // 1. lateral: sample a displaced neighbour of the clean frame
-                let k = if p.lateral {
-                    let s = s as f64;
-                    let du: f64 = StandardNormal.sample(&mut fr);
-                    let dv: f64 = StandardNormal.sample(&mut fr);
-                    let uu = u as i64 + round_half_away(du * s);
-                    let vv = v as i64 + round_half_away(dv * s);
-                    if uu >= 0 && vv >= 0 && (uu as usize) < w && (vv as usize) < h {
-                        vv as usize * w + uu as usize
-                    } else {
-                        k0
-                    }
+                *kk = if lateral {
+                    let du = nq[(r & M) as usize] * s;
+                    let dv = nq[((r >> NORMAL_BITS) & M) as usize] * s;
+                    let uu = u as i32 + round_shift(du);
+                    let vv = v as i32 + round_shift(dv);
+                    let inside = (uu as u32) < wi as u32 && (vv as u32) < hi as u32;
+                    if inside { vv as u32 * w as u32 + uu as u32 } else { k0 }
                 } else {
                     k0
                 };
-                // 2. axial (drawn for every pixel, used where the source is valid)
-                let g: f64 = if p.axial { StandardNormal.sample(&mut fr) } else { 0.0 };
-                let [z, sig] = src[k];
-                if !(z > 0.0) {
-                    continue;
-                }
-                let zn = z as f64 + g * sig as f64;
-                // 3. disparity quantisation, 4. range
+                *g = if axial { nq[((r >> (2 * NORMAL_BITS)) & M) as usize] } else { 0.0 };
+            }
+            let row = &mut out.data[v * w..(v + 1) * w];
+            for ((o, &kk), &g) in row.iter_mut().zip(&pick).zip(&dev) {
+                let [z, sig] = src[kk as usize];
+                // 2. axial, 3. disparity quantisation, 4. range
+                let zn = z + g * sig;
                 let zq = match &quant {
                     Some(q) => q.apply(zn),
                     None => zn,
                 };
-                if zq >= zmin && zq <= zmax {
-                    *o = zq as f32;
+                if z > 0.0 && zq >= zmin && zq <= zmax {
+                    *o = zq;
                 }
             }
         }
@@ -252,8 +303,9 @@ impl KinectNoise {
     /// Per pixel of `d`: the lateral σ in pixels of `d` (from the normal-vs-axis angle of that
     /// pixel) into `lat`, and `[z, σz]` of the pixel as a lateral source into `src` (`[0, 0]`
     /// where the depth is invalid or the incidence exceeds the limit; the shadow is applied
-    /// separately). The same normals as [`Self::angles`], computed with cosines in f32.
-    fn surface_terms(&self, d: &DepthImage, lat: &mut [f32], src: &mut [[f32; 2]]) {
+    /// separately). The same normals as [`Self::angles`], computed with cosines in f32. Only the
+    /// rows `v` with `rows[v]` are written.
+    fn surface_terms(&self, d: &DepthImage, lat: &mut [f32], src: &mut [[f32; 2]], rows: &[bool]) {
         let k = &self.intrinsics;
         let p = &self.params;
         let (w, h) = (d.width, d.height);
@@ -280,7 +332,7 @@ impl KinectNoise {
         } else {
             max_inc.cos() as f32
         };
-        for v in 0..h {
+        for v in (0..h).filter(|&v| rows.get(v).copied().unwrap_or(false)) {
             let yv = ((v as f64 - k.cy) / k.fy) as f32;
             let y_dn = ((v as f64 + 1.0 - k.cy) / k.fy) as f32;
             let up = &pad[v * pw + 1..v * pw + 1 + w];
@@ -323,20 +375,25 @@ impl KinectNoise {
 
     /// Calls `mark(k)` for every shadowed pixel index `k` (see [`Self::shadow_mask`]).
     fn shadow_rows(&self, d: &DepthImage, mut mark: impl FnMut(usize)) {
-        let fb = self.intrinsics.fx * self.params.baseline_m;
         let w = d.width;
         for (v, row) in d.data.chunks_exact(w).enumerate() {
-            let mut min_up = f64::INFINITY;
-            for (u, &z) in row.iter().enumerate().rev() {
-                if !(z.is_finite() && z > 0.0) {
-                    continue;
-                }
-                let up = u as f64 - fb / z as f64;
-                if up > min_up + 1e-6 {
-                    mark(v * w + u);
-                } else {
-                    min_up = up;
-                }
+            self.shadow_row(row, |u| mark(v * w + u));
+        }
+    }
+
+    /// Calls `mark(u)` for every shadowed column `u` of one row of depth.
+    fn shadow_row(&self, row: &[f32], mut mark: impl FnMut(usize)) {
+        let fb = self.intrinsics.fx * self.params.baseline_m;
+        let mut min_up = f64::INFINITY;
+        for (u, &z) in row.iter().enumerate().rev() {
+            if !(z.is_finite() && z > 0.0) {
+                continue;
+            }
+            let up = u as f64 - fb / z as f64;
+            if up > min_up + 1e-6 {
+                mark(u);
+            } else {
+                min_up = up;
             }
         }
     }
@@ -364,20 +421,103 @@ fn theta_ratio(c: f32) -> f32 {
     if rest < 1e-3 { (FRAC_PI_2 - 1e-3) / 1e-3 } else { theta / rest }
 }
 
-/// Round half away from zero to an integer (as `f64::round`, without the libm call).
+/// Largest lateral displacement, px: shifts are drawn as `round(σL·N)` clamped to ±this (it
+/// binds only where σL > 4 px of the 320-px frame, i.e. surfaces within 0.5° of parallel to
+/// the optical axis).
+const MAX_SHIFT_PX: f32 = 16.0;
+
+/// `round(x)` (half away from zero; halves have probability 0 here) clamped to ±[`MAX_SHIFT_PX`],
+/// branch-free: truncation of a positive number is its floor.
 #[inline(always)]
-fn round_half_away(x: f64) -> i64 {
-    let r = (x.abs() + 0.5) as i64;
-    if x < 0.0 { -r } else { r }
+fn round_shift(x: f32) -> i32 {
+    (x.clamp(-MAX_SHIFT_PX, MAX_SHIFT_PX) + (MAX_SHIFT_PX + 0.5)) as i32 - MAX_SHIFT_PX as i32
 }
 
-/// [`KinectNoise::quantise`] with the disparity → depth step tabulated.
+/// Bits of a uniform draw that index [`normal_cells`].
+const NORMAL_BITS: u32 = 12;
+
+/// A standard normal deviate from [`NORMAL_BITS`] uniform bits: the normal line cut into 2¹²
+/// cells of equal probability (`Φ⁻¹(i/2¹²) … Φ⁻¹((i+1)/2¹²)`), each standing for its values by
+/// their root mean square (signed), so that the deviates have mean 0 and variance 1 exactly and
+/// the tail cells (beyond ±3.4) carry the tails' share of the variance. A table load instead of
+/// a ziggurat step (the noise model draws 230 400 deviates per frame); 16 KiB, so it stays in
+/// the first-level cache beside the frame's buffers.
+fn normal_cells() -> &'static [f32] {
+    static TABLE: OnceLock<Vec<f32>> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        let n = 1usize << NORMAL_BITS;
+        let phi = |x: f64| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt();
+        // x·φ(x) at the cell edges (0 at ±∞)
+        let edge = |i: usize| {
+            if i == 0 || i == n {
+                0.0
+            } else {
+                let x = inverse_normal_cdf(i as f64 / n as f64);
+                x * phi(x)
+            }
+        };
+        (0..n)
+            .map(|i| {
+                // E[X² | cell] = 1 + (a·φ(a) − b·φ(b)) / P(cell), P(cell) = 1/n
+                let m2 = (1.0 + (edge(i) - edge(i + 1)) * n as f64).max(0.0);
+                let sign = if 2 * i + 1 < n { -1.0 } else { 1.0 };
+                (sign * m2.sqrt()) as f32
+            })
+            .collect()
+    })
+}
+
+/// `Φ⁻¹(p)` for `p` in (0, 1): Acklam's rational approximation (relative error < 1.2e-9).
+fn inverse_normal_cdf(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969_683_028_665_376e1,
+        2.209_460_984_245_205e2,
+        -2.759_285_104_469_687e2,
+        1.383_577_518_672_69e2,
+        -3.066_479_806_614_716e1,
+        2.506_628_277_459_239,
+    ];
+    const B: [f64; 5] = [
+        -5.447_609_879_822_406e1,
+        1.615_858_368_580_409e2,
+        -1.556_989_798_598_866e2,
+        6.680_131_188_771_972e1,
+        -1.328_068_155_288_572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784_894_002_430_293e-3,
+        -3.223_964_580_411_365e-1,
+        -2.400_758_277_161_838,
+        -2.549_732_539_343_734,
+        4.374_664_141_464_968,
+        2.938_163_982_698_783,
+    ];
+    const D: [f64; 4] =
+        [7.784_695_709_041_462e-3, 3.224_671_290_700_398e-1, 2.445_134_137_142_996, 3.754_408_661_907_416];
+    const P_LOW: f64 = 0.02425;
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    if p < P_LOW {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p <= 1.0 - P_LOW {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    } else {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    }
+}
+
+/// [`KinectNoise::quantise`] with the disparity → depth step tabulated, in f32 (the depth step
+/// is ≥ 0.7 mm over the valid range; f32 carries depth to 0.1 µm).
 struct Quantiser {
-    fb: f64,
-    inv_step: f64,
-    step: f64,
+    /// `fb / step`: the disparity of depth z in steps is `fb_steps / z`.
+    fb_steps: f32,
     /// `fb / (q·step)` for disparity index q (0 → 0).
-    table: Vec<f64>,
+    table: Vec<f32>,
 }
 
 impl Quantiser {
@@ -386,20 +526,19 @@ impl Quantiser {
         let step = n.params.disparity_step_px;
         // disparities of depths down to 0.2·z_min (beyond: computed)
         let q_max = (fb / (step * (0.2 * n.params.z_min_m).max(1e-3))).clamp(0.0, 16384.0) as usize + 2;
-        let table = (0..q_max).map(|q| if q == 0 { 0.0 } else { fb / (q as f64 * step) }).collect();
-        Self { fb, inv_step: 1.0 / step, step, table }
+        let table = (0..q_max).map(|q| if q == 0 { 0.0 } else { (fb / (q as f64 * step)) as f32 }).collect();
+        Self { fb_steps: (fb / step) as f32, table }
     }
 
     #[inline(always)]
-    fn apply(&self, z: f64) -> f64 {
+    fn apply(&self, z: f32) -> f32 {
         if !(z > 0.0) {
             return 0.0;
         }
-        let x = self.fb / z * self.inv_step;
-        let q = (x + 0.5) as usize;
+        let q = (self.fb_steps / z + 0.5) as usize;
         match self.table.get(q) {
             Some(zq) => *zq,
-            None => self.fb / (q as f64 * self.step),
+            None => self.fb_steps / q as f32,
         }
     }
 }
@@ -407,7 +546,7 @@ impl Quantiser {
 /// SplitMix64 (Steele, Lea & Flood 2014): the per-frame generator of [`KinectNoise::apply`].
 struct FrameRng(u64);
 
-impl rand::RngCore for FrameRng {
+impl FrameRng {
     #[inline(always)]
     fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -415,18 +554,6 @@ impl rand::RngCore for FrameRng {
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         z ^ (z >> 31)
-    }
-
-    #[inline(always)]
-    fn next_u32(&mut self) -> u32 {
-        (self.next_u64() >> 32) as u32
-    }
-
-    fn fill_bytes(&mut self, dst: &mut [u8]) {
-        for chunk in dst.chunks_mut(8) {
-            let b = self.next_u64().to_le_bytes();
-            chunk.copy_from_slice(&b[..chunk.len()]);
-        }
     }
 }
 
@@ -603,7 +730,7 @@ mod tests {
         let d = busy_scene();
         let reference = n.angles(&d);
         let (mut lat, mut src) = (vec![0f32; d.data.len()], vec![[0f32; 2]; d.data.len()]);
-        n.surface_terms(&d, &mut lat, &mut src);
+        n.surface_terms(&d, &mut lat, &mut src, &vec![true; d.height]);
         let scale = k.fx / KINECT_DEPTH_FOCAL_640;
         let max_inc = 80f64.to_radians();
         let (mut grazing, mut tilted) = (0, 0);
@@ -659,6 +786,51 @@ mod tests {
             let f = got as f64 / count as f64;
             assert!((f - 0.1056).abs() < 0.02, "crossing fraction {f} vs 0.1056");
         }
+    }
+
+    #[test]
+    fn buffered_frames_equal_fresh_ones_bit_for_bit() {
+        // a box that moves, appears and disappears over a tilted scene: rows change, rows beside
+        // them keep their pixels but not their normals, and some frames repeat unchanged
+        let k = kinect_depth_intrinsics();
+        let n = KinectNoise::new(KinectNoiseParams::default(), k);
+        let base = busy_scene();
+        let mut buf = NoiseBuffers::default();
+        let (mut a, mut b) = (rand_chacha::ChaCha8Rng::seed_from_u64(3), rand_chacha::ChaCha8Rng::seed_from_u64(3));
+        for f in 0..12usize {
+            let mut d = base.clone();
+            if f % 4 != 3 {
+                let (u0, v0) = (40 + 17 * (f / 2), 30 + 11 * (f / 2));
+                for v in v0..v0 + 25 {
+                    for u in u0..u0 + 30 {
+                        d.data[v * k.width + u] = 0.9 + 0.001 * u as f32;
+                    }
+                }
+            }
+            let fresh = n.apply(&d, &mut a);
+            let kept = n.apply_with(&d, &mut b, &mut buf);
+            let differing = fresh.data.iter().zip(&kept.data).filter(|(x, y)| x.to_bits() != y.to_bits()).count();
+            assert_eq!(differing, 0, "frame {f}: {differing} pixels differ");
+        }
+        // a model change recomputes everything
+        let m = KinectNoise::new(KinectNoiseParams { max_incidence_deg: 30.0, ..Default::default() }, k);
+        assert_eq!(m.apply(&base, &mut a), m.apply_with(&base, &mut b, &mut buf));
+    }
+
+    #[test]
+    fn normal_cells_are_a_unit_normal() {
+        let t = normal_cells();
+        let n = t.len() as f64;
+        let mean = t.iter().map(|&x| x as f64).sum::<f64>() / n;
+        let var = t.iter().map(|&x| (x as f64).powi(2)).sum::<f64>() / n;
+        assert!(mean.abs() < 1e-7 && (var - 1.0).abs() < 1e-5, "mean {mean}, variance {var}");
+        assert!(t.windows(2).all(|p| p[0] < p[1]), "cells out of order");
+        // tail probabilities of N(0, 1) to within one cell
+        for (x, p) in [(1.0, 0.158_655), (1.959_964, 0.025), (3.0, 0.001_35)] {
+            let got = t.iter().filter(|&&c| c as f64 > x).count() as f64 / n;
+            assert!((got - p).abs() <= 1.0 / n, "P(N > {x}) = {got}, want {p}");
+        }
+        assert!((inverse_normal_cdf(0.975) - 1.959_963_985).abs() < 1e-8);
     }
 
     #[test]

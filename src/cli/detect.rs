@@ -9,7 +9,7 @@ use super::bench::percentile;
 use super::{CannotRun, DEFAULT_SCENE, MISSED, OK, project_file};
 use clap::{Args, ValueEnum};
 use kinect_grasp::camera::{
-    CameraCalibration, DepthImage, KinectNoise, KinectNoiseParams, RgbImage, kinect_depth_intrinsics,
+    CameraCalibration, DepthImage, KinectNoise, KinectNoiseParams, NoiseBuffers, RgbImage, kinect_depth_intrinsics,
     kinect_rgb_intrinsics,
 };
 use kinect_grasp::math::{Pose, Vec3};
@@ -131,6 +131,7 @@ fn load_params(path: Option<&Path>) -> anyhow::Result<DetectorParams> {
 /// A seeded Kinect (or exact) depth sensor over the renderer.
 pub struct Sensor {
     noise: Option<KinectNoise>,
+    buffers: NoiseBuffers,
     rng: ChaCha8Rng,
 }
 
@@ -141,13 +142,13 @@ impl Sensor {
             NoiseArg::Kinect => Some(KinectNoise::new(KinectNoiseParams::default(), kinect_depth_intrinsics())),
             NoiseArg::None => None,
         };
-        Self { noise, rng: ChaCha8Rng::seed_from_u64(seed) }
+        Self { noise, buffers: NoiseBuffers::default(), rng: ChaCha8Rng::seed_from_u64(seed) }
     }
 
     /// The sensor's reading of a clean rendered frame.
     pub fn read(&mut self, clean: &DepthImage) -> DepthImage {
         match &self.noise {
-            Some(n) => n.apply(clean, &mut self.rng),
+            Some(n) => n.apply_with(clean, &mut self.rng, &mut self.buffers),
             None => clean.clone(),
         }
     }

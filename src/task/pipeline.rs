@@ -47,6 +47,7 @@ pub struct Perception {
     /// Calibration the detector uses.
     pub calib: CameraCalibration,
     noise: Option<crate::camera::KinectNoise>,
+    noise_buffers: crate::camera::NoiseBuffers,
     rng: rand_chacha::ChaCha8Rng,
     background_frames: Vec<DepthImage>,
     detector: Option<crate::perception::Detector>,
@@ -72,6 +73,7 @@ impl Perception {
         Ok(Self {
             calib,
             noise,
+            noise_buffers: Default::default(),
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x4b1e_c7a0),
             background_frames: Vec::new(),
             detector: None,
@@ -82,7 +84,7 @@ impl Perception {
     fn read(&mut self, clean: &DepthImage, prof: &mut crate::task::StageProfile) -> DepthImage {
         let t0 = std::time::Instant::now();
         let out = match &self.noise {
-            Some(n) => n.apply(clean, &mut self.rng),
+            Some(n) => n.apply_with(clean, &mut self.rng, &mut self.noise_buffers),
             None => clean.clone(),
         };
         prof.noise_s += t0.elapsed().as_secs_f64();
