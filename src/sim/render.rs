@@ -86,6 +86,13 @@ struct DepthRenderer {
     raw: Vec<f32>,
     near: f32,
     far: f32,
+    /// Per model geom: on a body welded to the world (it never moves).
+    geom_static: Vec<bool>,
+    /// The depth buffer of the static geoms alone, and the camera it was drawn from.
+    static_raw: Option<(CameraKey, Vec<f32>)>,
+    /// The moving geoms of the last frame as drawn, and the frame: when they are drawn the same
+    /// again (objects at rest, the arm still), the frame is the same, value for value.
+    last: Option<(Vec<GeomKey>, DepthImage)>,
     /// Owns the EGL context; it draws nothing (an empty scene) and is used to make its context
     /// current before each frame (the colour renderer has a context of its own).
     gl: MjRenderer,
@@ -133,21 +140,56 @@ impl DepthRenderer {
             perturb: MjvPerturb::default(),
             camera: MjvCamera::new_fixed(cam),
             raw: vec![0.0; DEPTH_W * DEPTH_H],
+            geom_static: {
+                let weld = model.body_weldid();
+                model.geom_bodyid().iter().map(|&b| weld.get(b as usize) == Some(&0)).collect()
+            },
+            static_raw: None,
+            last: None,
             near: vis.map.znear * extent,
             far: vis.map.zfar * extent,
             gl,
         })
     }
 
+    /// Renders the frame in two parts whose depth buffers are merged by their minimum (what the
+    /// depth test of one pass over all geoms keeps, value for value): the geoms welded to the
+    /// world (table, bin, floor, mount), drawn once and kept while the camera stays where it
+    /// was, and every other geom, drawn each frame.
     fn render(&mut self, data: &mut MjData<Box<MjModel>>) -> Result<DepthImage, SimError> {
         // Make the EGL context current (the empty scene returns at once) and draw into our buffer.
         self.gl.render().map_err(render_error)?;
         self.context.offscreen();
+        let vp = MjrRectangle::new(0, 0, DEPTH_W as i32, DEPTH_H as i32);
         self.scene.update(data, &self.option, &self.perturb, &mut self.camera);
         keep_depth_writers_in_view(&mut self.scene);
-        let vp = MjrRectangle::new(0, 0, DEPTH_W as i32, DEPTH_H as i32);
+        let key = CameraKey::of(&self.scene);
+        let geom_static = &self.geom_static;
+        let is_static =
+            |g: &MjvGeom| g.objtype == MjtObj::mjOBJ_GEOM as i32 && geom_static.get(g.objid as usize) == Some(&true);
+        if self.static_raw.as_ref().is_none_or(|(k, _)| *k != key) {
+            retain_geoms(&mut self.scene, is_static);
+            self.scene.render(&vp, &self.context);
+            let mut raw = vec![0.0; DEPTH_W * DEPTH_H];
+            self.context.read_pixels(None, Some(&mut raw), &vp).map_err(render_error)?;
+            self.static_raw = Some((key, raw));
+            self.scene.update(data, &self.option, &self.perturb, &mut self.camera);
+            keep_depth_writers_in_view(&mut self.scene);
+        }
+        retain_geoms(&mut self.scene, |g| !is_static(g));
+        let keys: Vec<GeomKey> = self.scene.geoms().iter().map(GeomKey::of).collect();
+        if let Some((k, frame)) = &self.last
+            && *k == keys
+        {
+            return Ok(frame.clone());
+        }
         self.scene.render(&vp, &self.context);
         self.context.read_pixels(None, Some(&mut self.raw), &vp).map_err(render_error)?;
+        if let Some((_, st)) = &self.static_raw {
+            for (d, &s) in self.raw.iter_mut().zip(st) {
+                *d = d.min(s);
+            }
+        }
         // OpenGL rows run bottom-up; the same expression as MjRenderer::render, bit for bit.
         let (near, far) = (self.near, self.far);
         let cut = far * 0.999;
@@ -158,7 +200,63 @@ impl DepthRenderer {
                 *o = if z.is_finite() && z < cut { z } else { 0.0 };
             }
         }
-        Ok(DepthImage { width: DEPTH_W, height: DEPTH_H, data: out })
+        let frame = DepthImage { width: DEPTH_W, height: DEPTH_H, data: out };
+        self.last = Some((keys, frame.clone()));
+        Ok(frame)
+    }
+}
+
+/// What places the scene's camera: eye positions, axes and frusta (the static part of the frame
+/// is redrawn when any of it changes).
+#[derive(Clone, Copy, PartialEq)]
+struct CameraKey([[f32; 3]; 6], [[f32; 5]; 2]);
+
+impl CameraKey {
+    fn of(scene: &MjvScene) -> Self {
+        let c = scene.camera();
+        Self(
+            [c[0].pos, c[0].forward, c[0].up, c[1].pos, c[1].forward, c[1].up],
+            [0, 1].map(|i| {
+                [c[i].frustum_center, c[i].frustum_width, c[i].frustum_bottom, c[i].frustum_top, c[i].frustum_near]
+            }),
+        )
+    }
+}
+
+/// What the depth of a drawn geom depends on: its primitive or mesh, object, size and pose,
+/// bit for bit.
+#[derive(Clone, Copy, PartialEq)]
+struct GeomKey([i32; 4], [u32; 15]);
+
+impl GeomKey {
+    fn of(g: &MjvGeom) -> Self {
+        let mut f = [0u32; 15];
+        for (o, x) in f.iter_mut().zip(g.size.iter().chain(&g.pos).chain(&g.mat)) {
+            *o = x.to_bits();
+        }
+        Self([g.type_, g.dataid, g.objtype, g.objid], f)
+    }
+}
+
+/// Keeps the scene's geoms for which `keep` holds, in their order.
+fn retain_geoms(scene: &mut MjvScene, keep: impl Fn(&MjvGeom) -> bool) {
+    let flags: Vec<bool> = scene.geoms().iter().map(&keep).collect();
+    if flags.iter().all(|&k| k) {
+        return;
+    }
+    // SAFETY: the geoms are only reordered (kept ones first, in their order) and ngeom shrinks;
+    // every geom stays one that mjv_updateScene made for this scene's model, so its material,
+    // texture and object ids stay valid.
+    unsafe {
+        let geoms = scene.geoms_mut();
+        let mut j = 0;
+        for (i, &k) in flags.iter().enumerate() {
+            if k {
+                geoms.swap(i, j);
+                j += 1;
+            }
+        }
+        scene.ffi_mut().ngeom = j as i32;
     }
 }
 
@@ -215,43 +313,22 @@ fn keep_depth_writers_in_view(scene: &mut MjvScene) {
         let d_hi = (slope_hi * z - lat) / (1.0 + slope_hi * slope_hi).sqrt();
         d_lo < -rad || d_hi < -rad
     };
-    let keep: Vec<bool> = scene
-        .geoms()
-        .iter()
-        .map(|g| {
-            if g.rgba[3] < 0.995 {
-                return false;
-            }
-            let rel = [g.pos[0] - pos[0], g.pos[1] - pos[1], g.pos[2] - pos[2]];
-            if g.type_ == MjtGeom::mjGEOM_PLANE as i32 {
-                // mjr_render's isBehind: the head is below the plane.
-                let normal = [g.mat[2], g.mat[5], g.mat[8]];
-                return dot(&rel, &normal) <= 0.0;
-            }
-            let Some(rad) = bounding_radius(g) else { return true };
-            // margin against rounding: a geom on the frustum's edge is kept
-            let rad = rad * 1.01 + 1e-3;
-            let (x, y, z) = (dot(&rel, &right), dot(&rel, &up), dot(&rel, &fwd));
-            !(z < n - rad || outside(x, z, l, r, rad) || outside(y, z, b, t, rad))
-        })
-        .collect();
-    if keep.iter().all(|&k| k) {
-        return;
-    }
-    // SAFETY: the geoms are only reordered (kept ones first, in their order) and ngeom shrinks;
-    // every geom stays one that mjv_updateScene made for this scene's model, so its material,
-    // texture and object ids stay valid.
-    unsafe {
-        let geoms = scene.geoms_mut();
-        let mut j = 0;
-        for (i, &k) in keep.iter().enumerate() {
-            if k {
-                geoms.swap(i, j);
-                j += 1;
-            }
+    retain_geoms(scene, |g| {
+        if g.rgba[3] < 0.995 {
+            return false;
         }
-        scene.ffi_mut().ngeom = j as i32;
-    }
+        let rel = [g.pos[0] - pos[0], g.pos[1] - pos[1], g.pos[2] - pos[2]];
+        if g.type_ == MjtGeom::mjGEOM_PLANE as i32 {
+            // mjr_render's isBehind: the head is below the plane.
+            let normal = [g.mat[2], g.mat[5], g.mat[8]];
+            return dot(&rel, &normal) <= 0.0;
+        }
+        let Some(rad) = bounding_radius(g) else { return true };
+        // margin against rounding: a geom on the frustum's edge is kept
+        let rad = rad * 1.01 + 1e-3;
+        let (x, y, z) = (dot(&rel, &right), dot(&rel, &up), dot(&rel, &fwd));
+        !(z < n - rad || outside(x, z, l, r, rad) || outside(y, z, b, t, rad))
+    });
 }
 
 impl Renderers {
@@ -365,9 +442,14 @@ mod tests {
             let want = reference(&mut reference_renderer, &mut sim.data);
             let got = sim.render_depth().expect("depth");
             let r = sim.renderers.depth.as_ref().expect("depth renderer");
-            let model_geoms =
-                reference_renderer.scene().geoms().iter().filter(|g| g.objtype == MjtObj::mjOBJ_GEOM as i32).count();
-            dropped_some |= (r.scene.ngeom() as usize) < model_geoms;
+            // the scene now holds the moving geoms in view (the static ones are drawn once)
+            let moving_geoms = reference_renderer
+                .scene()
+                .geoms()
+                .iter()
+                .filter(|g| g.objtype == MjtObj::mjOBJ_GEOM as i32 && !r.geom_static[g.objid as usize])
+                .count();
+            dropped_some |= (r.scene.ngeom() as usize) < moving_geoms;
             let differing = got.data.iter().zip(&want).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
             assert_eq!(differing, 0, "state {k}: {differing} pixels differ from MjRenderer's frame");
             if let Some(p) = &previous {
