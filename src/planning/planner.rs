@@ -140,7 +140,7 @@ impl Default for PlanParams {
             carry_hand: HandConfig { spread: 0.0, proximal: [1.3; 3] },
             acceleration: super::timing::ARM_ACCELERATION,
             corner_dt: 0.01,
-            ik_seeds: 3,
+            ik_seeds: 12,
         }
     }
 }

@@ -195,6 +195,10 @@ pub struct Motion {
 /// from slightly above.
 const GRASP_TILTS_DEG: [f64; 3] = [0.0, 20.0, 35.0];
 
+/// How far outside a joint limit a measured start is still taken at the limit, rad (see
+/// `Motion::start`).
+const START_LIMIT_SLACK_RAD: f64 = 0.05;
+
 /// Name of a detected object's obstacle in the planner's world.
 fn obstacle_name(id: usize) -> String {
     format!("object_{id}")
@@ -236,6 +240,24 @@ impl Motion {
         p.smoothing_budget = far;
         p.ik.budget = far;
         p
+    }
+
+    /// The measured joint vector as a planning start: within [`START_LIMIT_SLACK_RAD`] outside a
+    /// joint limit (the servos overshoot, contacts push) it is taken at the limit, so that a
+    /// plan from the arm's actual pose is not refused as invalid input; further out it is left
+    /// as it is (and refused).
+    fn start(&self, q: &JointVector) -> JointVector {
+        let (lo, hi) = (self.arm.lower(), self.arm.upper());
+        JointVector::from_fn(|i, _| {
+            let x = q[i];
+            if x < lo[i] && x > lo[i] - START_LIMIT_SLACK_RAD {
+                lo[i]
+            } else if x > hi[i] && x < hi[i] + START_LIMIT_SLACK_RAD {
+                hi[i]
+            } else {
+                x
+            }
+        })
     }
 
     fn next_rng(&mut self) -> rand_chacha::ChaCha8Rng {
@@ -308,6 +330,7 @@ impl Motion {
         let mut objs: Vec<&TargetInfo> = vec![target];
         objs.extend(others.iter());
         let world = self.world(&objs)?;
+        let q = &self.start(q);
         let target_id = world.obstacle_id(&obstacle_name(target.id));
         let centre = target.base_centre + Vec3::new(0.0, 0.0, object_height(target) / 2.0);
         let mut found: Option<Box<crate::planning::Plan>> = None;
@@ -370,6 +393,7 @@ impl Motion {
         let t0 = std::time::Instant::now();
         let objs: Vec<&TargetInfo> = carried.into_iter().collect();
         let world = self.world(&objs)?;
+        let q = &self.start(q);
         let c = self.carried_in(&world, carried);
         let support = world.obstacle_id("table_top");
         // a straight lift the wrist cannot make in full is made in part: the throw plan starts
@@ -400,6 +424,7 @@ impl Motion {
         let mut objs: Vec<&TargetInfo> = vec![carried];
         objs.extend(others.iter());
         let world = self.world(&objs)?;
+        let q = &self.start(q);
         let c = self.carried_in(&world, Some(carried));
         // already lifted off the table by plan_lift
         let mut p = self.params;
@@ -418,6 +443,7 @@ impl Motion {
         self.held = None;
         let objs: Vec<&TargetInfo> = known.iter().collect();
         let world = self.world(&objs)?;
+        let q = &self.start(q);
         let mut rng = self.next_rng();
         let zero = JointVector::zeros();
         let plan = Self::outcome(crate::planning::plan_to_joints(&world, q, &zero, None, &self.params, &mut rng))?;
