@@ -15,7 +15,15 @@
 //! - an off-screen buffer of exactly 320×240 (the model's 640×480 is for the colour frame);
 //! - geoms whose bounding sphere lies outside the view frustum are dropped before drawing
 //!   (they cannot cover a pixel), and sites (markers, not surfaces) are not drawn;
+//! - the geoms welded to the world (table, bin, floor, mount) are drawn once, into a depth
+//!   buffer kept while the camera stays put; each frame draws only the other geoms and merges
+//!   the two buffers by their minimum, which is what the depth test of one pass over all geoms
+//!   keeps, value for value;
+//! - when the moving geoms are drawn exactly as in the previous frame (same primitives, sizes
+//!   and f32 poses: objects at rest, the arm still), the previous frame is returned;
 //! - flip, linearisation and the far-plane cut in one pass.
+//!
+//! The unit test below holds all of this to `MjRenderer`'s full frame, bit for bit.
 //!
 //! llvmpipe's thread count: see [`LP_NUM_THREADS`].
 

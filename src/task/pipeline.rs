@@ -195,6 +195,9 @@ pub struct Motion {
 /// from slightly above.
 const GRASP_TILTS_DEG: [f64; 3] = [0.0, 20.0, 35.0];
 
+/// Random restarts per IK solve in the closed loop (see `Motion::deterministic_params`).
+const IK_RESTARTS: usize = 20;
+
 /// How far outside a joint limit a measured start is still taken at the limit, rad (see
 /// `Motion::start`).
 const START_LIMIT_SLACK_RAD: f64 = 0.05;
@@ -239,6 +242,11 @@ impl Motion {
         p.time_budget = far;
         p.smoothing_budget = far;
         p.ik.budget = far;
+        // With the wall-clock cap out of the way, an IK goal with no solution would run its
+        // random restarts to the default cap of 100 000 (seconds per solve, minutes per plan:
+        // seen as 158 s of planning in one trial). The planner already tries 12 random seeds per
+        // grasp orientation; 20 restarts behind each is plenty.
+        p.ik.max_restarts = IK_RESTARTS;
         p
     }
 
