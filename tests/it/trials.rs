@@ -6,10 +6,10 @@
 use super::common::*;
 use std::path::Path;
 
-/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit ffa7673: 406/500 =
-/// 0.812 (Wilson 95 %: 0.775..0.844). The gate's own 30 trials (that batch's first 30) scored
-/// 25/30 at ffa7673 and 28/30 at c557110 (the person keeps clear of the arm, tilted approaches).
-const RATE_500: f64 = 0.812;
+/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit 8895139: 449/500 =
+/// 0.898 (Wilson 95 %: 0.868..0.922; at ffa7673 it was 406/500 = 0.812). The gate's own 30 trials
+/// (that batch's first 30) scored 28/30 at 8895139.
+const RATE_500: f64 = 0.898;
 /// Trials in the gate and its batch seed.
 const N: usize = 30;
 const SEED: &str = "1";
