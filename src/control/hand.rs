@@ -52,12 +52,21 @@ pub struct HandController {
     targets: [f64; 3],
     stalled: [bool; 3],
     spread: f64,
+    /// Proximal angle the fingers go to while open (the open angle, or a pre-shape).
+    open_to: f64,
 }
 
 impl HandController {
     /// An open hand.
     pub fn new(params: GraspParams) -> Self {
-        Self { params, phase: HandPhase::Open, targets: [params.open_angle; 3], stalled: [false; 3], spread: 0.0 }
+        Self {
+            params,
+            phase: HandPhase::Open,
+            targets: [params.open_angle; 3],
+            stalled: [false; 3],
+            spread: 0.0,
+            open_to: params.open_angle,
+        }
     }
 
     /// Current phase.
@@ -82,6 +91,16 @@ impl HandController {
         self.phase = HandPhase::Open;
         self.targets = state.proximal;
         self.stalled = [false; 3];
+        self.open_to = self.params.open_angle;
+    }
+
+    /// Pre-shapes the open hand: the fingers go to proximal angle `angle` (rad, at least the
+    /// open angle) and wait there, open, for [`Self::close`]. A hand closed part way before the
+    /// approach is narrower, so it fits between objects that the open hand would touch.
+    pub fn preshape(&mut self, angle: f64) {
+        self.phase = HandPhase::Open;
+        self.stalled = [false; 3];
+        self.open_to = angle.max(self.params.open_angle);
     }
 
     /// True when every finger stalled on something (not on air).
@@ -101,8 +120,9 @@ impl HandController {
         let s = sim.hand_state();
         match self.phase {
             HandPhase::Open => {
+                let step = self.params.open_speed * dt;
                 for t in &mut self.targets {
-                    *t = (*t - self.params.open_speed * dt).max(self.params.open_angle);
+                    *t = if *t > self.open_to { (*t - step).max(self.open_to) } else { (*t + step).min(self.open_to) };
                 }
             }
             HandPhase::Closing => {

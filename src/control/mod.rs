@@ -6,4 +6,4 @@ pub mod hand;
 pub mod trajectory;
 
 pub use hand::{GraspParams, HandController, HandPhase};
-pub use trajectory::{Follower, JointTrajectory, TrackingStats};
+pub use trajectory::{Follower, JointTrajectory, TrackingStats, sampled};

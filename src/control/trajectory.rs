@@ -13,6 +13,13 @@ pub trait JointTrajectory {
     fn sample(&self, t: f64) -> (JointVector, JointVector);
 }
 
+/// `tr` sampled every `dt` s or a little less (evenly, both ends included).
+pub fn sampled(tr: &dyn JointTrajectory, dt: f64) -> Vec<JointVector> {
+    let d = tr.duration();
+    let n = (d / dt.max(1e-4)).ceil().max(1.0) as usize;
+    (0..=n).map(|i| tr.sample(d * i as f64 / n as f64).0).collect()
+}
+
 /// Tracking error figures of one trajectory, rad.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct TrackingStats {
@@ -26,24 +33,50 @@ pub struct TrackingStats {
     pub samples: usize,
 }
 
-/// Follows one trajectory from a start time.
+/// Seconds the speed scale takes to go from 1 to 0 (a pause) or back (a resume).
+pub const SPEED_RAMP_S: f64 = 0.5;
+
+/// Follows one trajectory from a start time, with a speed scale for pausing: the trajectory's
+/// own clock advances by `speed · dt` each step and the reference velocity is scaled with it, so
+/// the path is the same whatever the pauses, only its timing changes. The scale ramps linearly
+/// between 0 and 1 over [`SPEED_RAMP_S`] (a smooth stop, not a jump in the reference).
 pub struct Follower {
     traj: Box<dyn JointTrajectory>,
     start: f64,
+    clock: f64,
+    speed: f64,
+    target_speed: f64,
+    ended_at: Option<f64>,
+    paused_s: f64,
     sum_sq: f64,
     stats: TrackingStats,
 }
 
 impl std::fmt::Debug for Follower {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Follower").field("start", &self.start).field("duration", &self.traj.duration()).finish()
+        f.debug_struct("Follower")
+            .field("start", &self.start)
+            .field("clock", &self.clock)
+            .field("speed", &self.speed)
+            .field("duration", &self.traj.duration())
+            .finish()
     }
 }
 
 impl Follower {
     /// Starts following `traj` at simulated time `start`.
     pub fn new(traj: Box<dyn JointTrajectory>, start: f64) -> Self {
-        Self { traj, start, sum_sq: 0.0, stats: TrackingStats::default() }
+        Self {
+            traj,
+            start,
+            clock: 0.0,
+            speed: 1.0,
+            target_speed: 1.0,
+            ended_at: None,
+            paused_s: 0.0,
+            sum_sq: 0.0,
+            stats: TrackingStats::default(),
+        }
     }
 
     /// Simulated time at which the trajectory started, s.
@@ -51,30 +84,87 @@ impl Follower {
         self.start
     }
 
-    /// Duration of the trajectory, s.
+    /// Duration of the trajectory at full speed, s.
     pub fn duration(&self) -> f64 {
         self.traj.duration()
     }
 
-    /// Reference at simulated time `t`.
-    pub fn reference(&self, t: f64) -> (JointVector, JointVector) {
-        self.traj.sample(t - self.start)
+    /// Simulated time at which the trajectory's clock reached its end (`None`: not yet).
+    pub fn ended_at(&self) -> Option<f64> {
+        self.ended_at
     }
 
-    /// Sends the reference for the sim's current time + one step (call before each step).
-    pub fn command(&self, sim: &mut Sim) {
-        let t = sim.time() + sim.timestep();
-        let (q, qd) = self.reference(t);
+    /// Slows to a stop (over [`SPEED_RAMP_S`]) and holds there until [`Self::resume`].
+    pub fn pause(&mut self) {
+        self.target_speed = 0.0;
+    }
+
+    /// Speeds back up to the planned timing.
+    pub fn resume(&mut self) {
+        self.target_speed = 1.0;
+    }
+
+    /// Time spent paused (from each [`Self::pause`] to its [`Self::resume`]), s of steps.
+    pub fn paused_s(&self) -> f64 {
+        self.paused_s
+    }
+
+    /// True when paused and the reference has come to rest.
+    pub fn is_stopped(&self) -> bool {
+        self.target_speed == 0.0 && self.speed == 0.0
+    }
+
+    /// The reference now (position, velocity).
+    pub fn reference_now(&self) -> (JointVector, JointVector) {
+        let (q, qd) = self.traj.sample(self.clock);
+        (q, qd * self.speed)
+    }
+
+    /// The rest of the path, from the reference now to the end, sampled every `dt_s` of
+    /// trajectory time (both ends included).
+    pub fn remaining(&self, dt_s: f64) -> Vec<JointVector> {
+        let d = self.traj.duration();
+        let mut out = Vec::new();
+        let mut s = self.clock;
+        while s < d {
+            out.push(self.traj.sample(s).0);
+            s += dt_s.max(1e-3);
+        }
+        out.push(self.traj.sample(d).0);
+        out
+    }
+
+    /// Advances the trajectory's clock by one physics step of `dt` seconds (the speed scale
+    /// ramping toward its target first) and returns the reference for the end of that step.
+    pub fn advance(&mut self, dt: f64) -> (JointVector, JointVector) {
+        let ramp = dt / SPEED_RAMP_S;
+        if self.target_speed == 0.0 {
+            self.paused_s += dt;
+        }
+        self.speed = if self.target_speed > self.speed {
+            (self.speed + ramp).min(self.target_speed)
+        } else {
+            (self.speed - ramp).max(self.target_speed)
+        };
+        self.clock = (self.clock + self.speed * dt).min(self.traj.duration());
+        self.reference_now()
+    }
+
+    /// Advances the clock by one step and sends the reference for the end of that step to the
+    /// servos (call before each step).
+    pub fn command(&mut self, sim: &mut Sim) {
+        let (q, qd) = self.advance(sim.timestep());
         sim.set_arm_reference(&q, &qd);
     }
 
     /// Records the tracking error after a step. Returns true when the trajectory has ended.
     pub fn record(&mut self, sim: &Sim) -> bool {
-        let t = sim.time();
-        let (q, _) = self.reference(t);
+        let (q, _) = self.traj.sample(self.clock);
         let e = (sim.arm_q() - q).amax();
-        let done = t - self.start >= self.traj.duration();
-        if !done {
+        let done = self.clock >= self.traj.duration();
+        if done {
+            self.ended_at.get_or_insert(sim.time());
+        } else {
             self.stats.max_error_rad = self.stats.max_error_rad.max(e);
             self.sum_sq += e * e;
             self.stats.samples += 1;
@@ -160,6 +250,48 @@ impl JointTrajectory for LinearMove {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_paused_follower_stops_smoothly_on_its_path_and_resumes_to_the_end() {
+        let from = JointVector::zeros();
+        let to = JointVector::from_element(1.0);
+        let mv = LinearMove::new(from, to, &JointVector::from_element(1.0), 2.0);
+        let d = mv.duration();
+        let mut f = Follower::new(Box::new(mv.clone()), 0.0);
+        let dt = 0.002;
+        let mut t = 0.0;
+        while t < d / 3.0 {
+            f.advance(dt);
+            t += dt;
+        }
+        f.pause();
+        let (q_pause, _) = f.reference_now();
+        let mut prev = f.reference_now();
+        let mut steps = 0;
+        while !f.is_stopped() {
+            let now = f.advance(dt);
+            // the reference keeps moving forward along the same straight path, ever slower
+            assert!(now.0[0] >= prev.0[0] && now.1[0] <= prev.1[0] + 1e-12, "{now:?} after {prev:?}");
+            assert!((now.0 - JointVector::from_element(now.0[0])).amax() < 1e-12);
+            prev = now;
+            steps += 1;
+        }
+        assert!((steps as f64 * dt - SPEED_RAMP_S).abs() <= 2.0 * dt, "stopped after {steps} steps");
+        let (q_stop, qd_stop) = f.reference_now();
+        assert_eq!(qd_stop, JointVector::zeros());
+        // it went at most half a ramp's distance at the speed it had
+        assert!(q_stop[0] - q_pause[0] <= 0.5 * SPEED_RAMP_S * 1.0 + 1e-9);
+        for _ in 0..500 {
+            assert_eq!(f.advance(dt).0, q_stop, "held while paused");
+        }
+        f.resume();
+        let mut n = 0;
+        while f.advance(dt).0 != mv.sample(d).0 {
+            n += 1;
+            assert!(n < 100_000, "never reached the end");
+        }
+        assert_eq!(f.end(), to);
+    }
 
     #[test]
     fn linear_move_respects_limits_and_ends_exactly() {

@@ -42,6 +42,17 @@ pub struct PlannedMotion {
     pub planning_ms: f64,
 }
 
+/// A planned reach for a grasp: to the pre-grasp pose, the straight final approach, and the
+/// hand's pre-shape for both (`None`: the open hand).
+pub struct GraspMotion {
+    /// To the pre-grasp pose.
+    pub to_pre: PlannedMotion,
+    /// The straight final approach onto the grasp point.
+    pub approach: PlannedMotion,
+    /// Proximal angle the hand is pre-shaped to before the reach, rad.
+    pub preshape: Option<f64>,
+}
+
 /// Kinect noise + detector.
 pub struct Perception {
     /// Calibration the detector uses.
@@ -52,6 +63,7 @@ pub struct Perception {
     background_frames: Vec<DepthImage>,
     detector: Option<crate::perception::Detector>,
     reported: std::collections::BTreeSet<u64>,
+    moving: bool,
 }
 
 impl Perception {
@@ -78,6 +90,7 @@ impl Perception {
             background_frames: Vec::new(),
             detector: None,
             reported: Default::default(),
+            moving: false,
         })
     }
 
@@ -121,6 +134,7 @@ impl Perception {
         let Some(det) = self.detector.as_mut() else { return Vec::new() };
         let mask = crate::perception::Mask { width: ignore.width, height: ignore.height, data: ignore.data.clone() };
         let Ok(d) = det.process(&noisy, t, Some(&mask)) else { return Vec::new() };
+        self.moving = d.components.iter().any(|c| c.status == crate::perception::ComponentStatus::Moving);
         let mut out = Vec::new();
         for tg in d.targets {
             if tg.occluded || !self.reported.insert(tg.track_id) {
@@ -129,6 +143,13 @@ impl Perception {
             out.push(target_info(&tg));
         }
         out
+    }
+
+    /// True when the last frame held a foreground component of object size that is still
+    /// changing (eq. 5): a person's hand reaching in, an object being set down or rolling. The
+    /// robot's own pixels are ignored, so its motion alone does not count.
+    pub fn scene_moving(&self) -> bool {
+        self.moving
     }
 
     /// Forgets a target, so the object is reported again once it is still.
@@ -194,6 +215,20 @@ pub struct Motion {
 /// approach first; a low object whose side approach puts the wrist into the table is taken
 /// from slightly above.
 const GRASP_TILTS_DEG: [f64; 3] = [0.0, 20.0, 35.0];
+
+/// Proximal angles of the hand for the reach, rad, tried in order: the open hand of the
+/// planner's model first; where every grasp with it touches a neighbour, the hand closed part
+/// way (pre-shaped), which is narrower. Measured on the planner's model (a side grasp of an
+/// upright cylinder from −x): the fingers keep 1 cm from a target of radius 45 mm up to
+/// 1.10 rad, and from one of 30 mm up to 1.40 rad; a neighbour 140 mm beside a 37.5 mm can is
+/// cleared from 1.10 rad, 160 mm beside it from 0.75 rad, while the open hand needs more.
+const GRASP_PRESHAPES_RAD: [f64; 3] = [crate::kinematics::HandConfig::open().proximal[0], 0.8, 1.1];
+
+/// The final approach of a grasp plan, sampled.
+fn approach_path(p: &crate::planning::Plan) -> Vec<JointVector> {
+    let (_, approach) = p.split();
+    crate::control::sampled(&Timed(approach), 0.02)
+}
 
 /// Random restarts per IK solve in the closed loop (see `Motion::deterministic_params`).
 const IK_RESTARTS: usize = 20;
@@ -332,7 +367,7 @@ impl Motion {
         q: &JointVector,
         target: &TargetInfo,
         others: &[TargetInfo],
-    ) -> Result<(PlannedMotion, PlannedMotion), PlanFailure> {
+    ) -> Result<GraspMotion, PlanFailure> {
         use crate::planning::{GraspGoal, GraspRequest};
         let t0 = std::time::Instant::now();
         let mut objs: Vec<&TargetInfo> = vec![target];
@@ -341,41 +376,59 @@ impl Motion {
         let q = &self.start(q);
         let target_id = world.obstacle_id(&obstacle_name(target.id));
         let centre = target.base_centre + Vec3::new(0.0, 0.0, object_height(target) / 2.0);
-        let mut found: Option<Box<crate::planning::Plan>> = None;
+        let mut found: Option<(Box<crate::planning::Plan>, f64)> = None;
         // the side approach's failure is the one reported: it is what people expect
         let mut side_failure: Option<PlanFailure> = None;
-        'tilts: for tilt in GRASP_TILTS_DEG {
-            // the side approach −n pitched down by `tilt` (same grasp point, fingers still
-            // closing horizontally): lifts the wrist off the table for low objects
-            let b = tilt.to_radians();
-            let approach = -target.normal * b.cos() - Vec3::z() * b.sin();
-            let depth = (centre - target.grasp_point).dot(&approach).max(0.0);
-            let goal = GraspGoal::new(target.grasp_point, approach, depth);
-            let req = GraspRequest { start: *q, goal, target: target_id };
-            let params = self.params;
-            let budget_spent = match self
-                .workspace_then_joint(|planner, rng| crate::planning::plan_grasp(&world, &req, planner, &params, rng))
-            {
-                Ok(p) => {
-                    found = Some(p);
-                    break 'tilts;
+        'hands: for (k, &preshape) in GRASP_PRESHAPES_RAD.iter().enumerate() {
+            let mut params = self.params;
+            let hand = crate::kinematics::HandConfig { spread: 0.0, proximal: [preshape; 3] };
+            if k > 0 {
+                params.open_hand = hand;
+            }
+            for tilt in GRASP_TILTS_DEG {
+                // the side approach −n pitched down by `tilt` (same grasp point, fingers still
+                // closing horizontally): lifts the wrist off the table for low objects
+                let b = tilt.to_radians();
+                let approach = -target.normal * b.cos() - Vec3::z() * b.sin();
+                let depth = (centre - target.grasp_point).dot(&approach).max(0.0);
+                let goal = GraspGoal::new(target.grasp_point, approach, depth);
+                let req = GraspRequest { start: *q, goal, target: target_id };
+                let budget_spent = match self.workspace_then_joint(|planner, rng| {
+                    crate::planning::plan_grasp(&world, &req, planner, &params, rng)
+                }) {
+                    // a pre-shaped hand must not sweep into the target on the final approach:
+                    // the fingers keep the approach margin from it up to the grasp pose
+                    Ok(p)
+                        if k > 0
+                            && self.path_meets(&approach_path(&p), hand, target, params.approach_margin).is_some() =>
+                    {
+                        false
+                    }
+                    Ok(p) => {
+                        found = Some((p, preshape));
+                        break 'hands;
+                    }
+                    Err((e, budget_spent)) => {
+                        side_failure.get_or_insert(e);
+                        budget_spent
+                    }
+                };
+                // a search that ran out of budget is not helped by another tilt or hand
+                if budget_spent {
+                    break 'hands;
                 }
-                Err((e, budget_spent)) => {
-                    side_failure.get_or_insert(e);
-                    budget_spent
-                }
-            };
-            // a search that ran out of budget is not helped by another tilt
-            if budget_spent {
-                break;
             }
         }
         let result = found.ok_or_else(|| side_failure.unwrap_or(PlanFailure::Unreachable("no approach tried".into())));
-        let plan = result?;
+        let (plan, preshape) = result?;
         self.held = Some(Held { id: target.id, tcp_at_grasp: plan.goal_pose });
         let (to_pre, approach) = plan.split();
         let ms = t0.elapsed().as_secs_f64() * 1e3;
-        Ok((Self::motion(to_pre, ms), Self::motion(approach, 0.0)))
+        Ok(GraspMotion {
+            to_pre: Self::motion(to_pre, ms),
+            approach: Self::motion(approach, 0.0),
+            preshape: (preshape != GRASP_PRESHAPES_RAD[0]).then_some(preshape),
+        })
     }
 
     /// The [`crate::collision::Carried`] of `carried` in `world`, held as planned at the grasp.
@@ -445,6 +498,29 @@ impl Motion {
         Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
     }
 
+    /// Where a joint path (`path`, in order, the hand posed by `hand`) comes within `margin`
+    /// (m) of `object`, checked against that object alone: the first such pair, or `None` when
+    /// the path keeps clear of it. Used for an object seen after the path was planned, and for
+    /// the target along the final approach of a pre-shaped hand.
+    pub fn path_meets(
+        &self,
+        path: &[JointVector],
+        hand: crate::kinematics::HandConfig,
+        object: &TargetInfo,
+        margin: f64,
+    ) -> Option<String> {
+        let name = obstacle_name(object.id);
+        let world = crate::collision::CollisionWorld::new(&self.arm, &[as_obstacle(object)]).ok()?;
+        let cfg = crate::collision::CheckConfig::new(hand).with_margin(margin);
+        let hit = |c: crate::collision::Collision| (*c.b == *name).then(|| c.to_string());
+        if let Some(q) = path.first()
+            && let Some(c) = world.check(q, &cfg).and_then(hit)
+        {
+            return Some(c);
+        }
+        path.windows(2).find_map(|w| world.check_motion(&w[0], &w[1], &cfg).and_then(hit))
+    }
+
     /// Path back to the zero pose (hand open, nothing carried), avoiding the known objects.
     pub fn plan_zero(&mut self, q: &JointVector, known: &[TargetInfo]) -> Result<PlannedMotion, PlanFailure> {
         let t0 = std::time::Instant::now();
@@ -456,5 +532,47 @@ impl Motion {
         let zero = JointVector::zeros();
         let plan = Self::outcome(crate::planning::plan_to_joints(&world, q, &zero, None, &self.params, &mut rng))?;
         Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::{HandConfig, fk};
+
+    fn motion() -> Motion {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let arm = ArmModel::from_urdf_file(root.join("models/powercube_lwa3_bh8.urdf")).expect("urdf");
+        Motion::new(arm, &root.join("scenes/table_clearing_workcell.toml"), 1).expect("workcell")
+    }
+
+    fn can_at(id: usize, p: Vec3) -> TargetInfo {
+        TargetInfo {
+            id,
+            grasp_point: p + Vec3::new(0.04, 0.0, 0.0),
+            normal: Vec3::x(),
+            shape: crate::sim::ObjectShape::Cylinder { radius: 0.04, height: 0.12 },
+            base_centre: p - Vec3::new(0.0, 0.0, 0.06),
+            yaw: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_path_through_a_new_object_is_caught_and_one_clear_of_it_is_not() {
+        let m = motion();
+        let a = JointVector::from_column_slice(&[0.0, -0.6, 0.0, -1.2, 0.0, -0.8, 0.0]);
+        let b = JointVector::from_column_slice(&[0.9, -0.6, 0.0, -1.2, 0.0, -0.8, 0.0]);
+        let path: Vec<JointVector> = (0..=20).map(|i| a + (b - a) * (i as f64 / 20.0)).collect();
+        let hand = HandConfig { spread: 0.0, proximal: [0.3; 3] };
+        // an object where the tcp passes half way
+        let mid = fk(&m.arm, &path[10]).translation.vector;
+        let hit = m.path_meets(&path, hand, &can_at(7, mid), 0.01).expect("the path runs through it");
+        assert!(hit.contains("object_7"), "{hit}");
+        // the same object 0.25 m above every tcp position of the path
+        let above =
+            Vec3::new(mid.x, mid.y, path.iter().map(|q| fk(&m.arm, q).translation.z).fold(0.0, f64::max) + 0.25);
+        assert_eq!(m.path_meets(&path, hand, &can_at(8, above), 0.01), None);
+        // and a path that stops short of it, in the same world
+        assert_eq!(m.path_meets(&path[..3], hand, &can_at(7, mid), 0.01), None);
     }
 }

@@ -161,6 +161,11 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
     let mut handled: Vec<(Vec3, usize)> = Vec::new();
     let mut step: usize = 0;
     let mut tracking_max: f64 = 0.0;
+    // the last frame in which something other than the robot moved in view
+    let mut last_moving_t = f64::NEG_INFINITY;
+    // the motion under way meets an object placed after it was planned: stop, then plan again
+    let mut replan = false;
+    let mut holding = false;
     let log_event = |report: &mut RunReport, e: Event, verbose: bool| {
         if verbose {
             println!(
@@ -222,6 +227,9 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 let noise_before = prof.noise_s;
                 let fresh = perception.observe(&frame, t, &mask, &mut prof);
                 prof.detect_s += t1.elapsed().as_secs_f64() - (prof.noise_s - noise_before);
+                if perception.scene_moving() {
+                    last_moving_t = t;
+                }
                 for target in fresh {
                     let near = |p: &Vec3| (p.xy() - target.base_centre.xy()).norm() < 0.06;
                     if given_up.iter().any(near) {
@@ -241,6 +249,26 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         &mut e,
                     );
                     log_event(&mut report, e, opts.verbose);
+                    // a reach under way was planned without this object: does the rest of it
+                    // (and the final approach after it) keep clear?
+                    if let Phase::Following { follower, state: TaskState::ToGrasp | TaskState::Approach, .. } = &phase
+                        && !replan
+                    {
+                        let mut path = follower.remaining(RECHECK_DT_S);
+                        if let Some(a) = current.as_ref().and_then(|j| j.approach.as_ref()) {
+                            path.extend(crate::control::sampled(a.trajectory.as_ref(), RECHECK_DT_S));
+                        }
+                        if let Some(why) = motion.path_meets(&path, hc, &target, crate::collision::DEFAULT_MARGIN) {
+                            let e = Event::new(
+                                t,
+                                state_of(&phase),
+                                current.as_ref().map(|j| j.target.id),
+                                format!("the path ahead meets target {} ({why}); stopping to plan again", target.id),
+                            );
+                            log_event(&mut report, e, opts.verbose);
+                            replan = true;
+                        }
+                    }
                     known.push(target.clone());
                     queue.push_back(Job { target, attempts, approach: None });
                 }
@@ -268,6 +296,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         &q_now,
                         t,
                         &mut motion,
+                        &mut hand,
                         &known,
                         &mut current,
                         &mut report,
@@ -284,8 +313,36 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 }
             }
             Phase::Following { follower, then, state } => {
+                // a person reaching in, or anything else moving in view: the reach waits for
+                // the scene to be still (a monitored stop), for at most MAX_HOLD_S
+                if matches!(*state, TaskState::ToGrasp | TaskState::Approach | TaskState::ToZero) {
+                    let hold = replan || (t - last_moving_t < QUIET_S && follower.paused_s() < MAX_HOLD_S);
+                    if hold {
+                        follower.pause();
+                    } else {
+                        follower.resume();
+                    }
+                    if hold != holding {
+                        holding = hold;
+                        let what = if hold {
+                            "something moves in the workspace: holding"
+                        } else {
+                            "the workspace is still: going on"
+                        };
+                        let e = Event::new(t, *state, current.as_ref().map(|j| j.target.id), what);
+                        log_event(&mut report, e, opts.verbose);
+                    }
+                }
                 follower.command(&mut sim);
-                if follower_done(follower, &sim) {
+                if replan && follower.is_stopped() {
+                    replan = false;
+                    holding = false;
+                    if let Some(mut job) = current.take() {
+                        job.approach = None;
+                        queue.push_front(job);
+                    }
+                    new_phase = Some(Phase::Idle);
+                } else if follower_done(follower, &sim) {
                     tracking_max = tracking_max.max(follower.stats().max_error_rad);
                     match *then {
                         Next::Approach => {
@@ -503,6 +560,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                             &q_now,
                             t,
                             &mut motion,
+                            &mut hand,
                             &known,
                             &mut current,
                             &mut report,
@@ -569,7 +627,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
         {
             let q = sim.arm_q();
             let q_ref = match &phase {
-                Phase::Following { follower, .. } => follower.reference(sim.time()).0,
+                Phase::Following { follower, .. } => follower.reference_now().0,
                 _ => q,
             };
             let tcp = fk(&arm, &q);
@@ -626,6 +684,14 @@ fn sim_step(
     r
 }
 
+/// How long nothing may move in view before a held reach goes on, s.
+const QUIET_S: f64 = 0.3;
+/// Longest a reach holds for motion in view, s (then it goes on: an object rolling on the
+/// table must not stall the robot for good).
+const MAX_HOLD_S: f64 = 10.0;
+/// Sampling of a path when it is checked against a newly seen object, s of trajectory time.
+const RECHECK_DT_S: f64 = 0.02;
+
 /// Joint error (rad) under which the arm counts as settled at a trajectory's end.
 const SETTLE_RAD: f64 = 0.5e-3;
 /// Longest wait for the arm to settle after a trajectory's end, s.
@@ -635,11 +701,8 @@ const SETTLE_MAX_S: f64 = 0.5;
 /// [`SETTLE_RAD`], or [`SETTLE_MAX_S`] passed): the servos lag a moving reference, and grasping
 /// or releasing before they catch up costs millimetres at the tcp.
 fn follower_done(f: &Follower, sim: &Sim) -> bool {
-    let end = f.start() + f.duration();
+    let Some(end) = f.ended_at() else { return false };
     let t = sim.time();
-    if t - 1e-9 < end {
-        return false;
-    }
     let err = (sim.arm_q() - f.end()).amax();
     err < SETTLE_RAD || t - end >= SETTLE_MAX_S
 }
@@ -704,6 +767,7 @@ fn start_job(
     q: &JointVector,
     t: f64,
     motion: &mut Motion,
+    hand: &mut HandController,
     known: &[TargetInfo],
     current: &mut Option<Job>,
     report: &mut RunReport,
@@ -715,12 +779,21 @@ fn start_job(
     let plan = motion.plan_grasp(q, &job.target, &others);
     prof.plan_s += t0.elapsed().as_secs_f64();
     match plan {
-        Ok((to_pre, approach)) => {
-            let mut e = Event::new(t, TaskState::ToGrasp, Some(job.target.id), "to the grasp pose");
+        Ok(super::pipeline::GraspMotion { to_pre, approach, preshape }) => {
+            // the hand takes the shape the reach was planned with, on the way
+            hand.preshape(preshape.unwrap_or(hand.params().open_angle));
+            let what = match preshape {
+                Some(a) => format!("to the grasp pose, the hand pre-shaped to {a:.2} rad"),
+                None => "to the grasp pose".to_string(),
+            };
+            let mut e = Event::new(t, TaskState::ToGrasp, Some(job.target.id), what.clone());
             e.planning_ms = Some(to_pre.planning_ms);
             e.grasp_point = Some([job.target.grasp_point.x, job.target.grasp_point.y, job.target.grasp_point.z]);
             if verbose {
-                println!("{:8.2} s  to_grasp   target {}  planning {:.1} ms", t, job.target.id, to_pre.planning_ms);
+                println!(
+                    "{:8.2} s  to_grasp   target {}  {what}  planning {:.1} ms",
+                    t, job.target.id, to_pre.planning_ms
+                );
             }
             report.events.push(e);
             report.plans.push(executed("grasp", Some(job.target.id), t, to_pre.trajectory.as_ref()));
