@@ -32,6 +32,9 @@ pub enum PlanFailure {
     Unreachable(String),
     /// No path within the budget.
     NoPath(String),
+    /// Every grasp touches a neighbouring object, and the grasp would be free with the
+    /// neighbours gone: worth trying again once they have been cleared.
+    Blocked(String),
 }
 
 /// A planned motion.
@@ -419,6 +422,13 @@ impl Motion {
                 }
             }
         }
+        if found.is_none()
+            && !others.is_empty()
+            && let Some(PlanFailure::Unreachable(why)) = &side_failure
+            && self.feasible_alone(q, target)
+        {
+            return Err(PlanFailure::Blocked(why.clone()));
+        }
         let result = found.ok_or_else(|| side_failure.unwrap_or(PlanFailure::Unreachable("no approach tried".into())));
         let (plan, preshape) = result?;
         self.held = Some(Held { id: target.id, tcp_at_grasp: plan.goal_pose });
@@ -496,6 +506,24 @@ impl Motion {
             .workspace_then_joint(|planner, rng| crate::planning::plan_throw(&world, &req, planner, &p, rng))
             .map_err(|(e, _)| e)?;
         Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
+    }
+
+    /// True when the side grasp of `target` (any of the tilts, the open hand) has a collision
+    /// free IK solution in the workcell with no other object on the table.
+    fn feasible_alone(&mut self, q: &JointVector, target: &TargetInfo) -> bool {
+        use crate::planning::GraspGoal;
+        let Ok(world) = self.world(&[target]) else { return false };
+        let target_id = world.obstacle_id(&obstacle_name(target.id));
+        let centre = target.base_centre + Vec3::new(0.0, 0.0, object_height(target) / 2.0);
+        let params = self.params;
+        let mut rng = self.next_rng();
+        GRASP_TILTS_DEG.iter().any(|tilt| {
+            let b = tilt.to_radians();
+            let approach = -target.normal * b.cos() - Vec3::z() * b.sin();
+            let depth = (centre - target.grasp_point).dot(&approach).max(0.0);
+            let goal = GraspGoal::new(target.grasp_point, approach, depth);
+            crate::planning::grasp_feasible(&world, q, &goal, target_id, &params, params.ik_seeds, &mut rng).is_ok()
+        })
     }
 
     /// Where a joint path (`path`, in order, the hand posed by `hand`) comes within `margin`

@@ -108,7 +108,12 @@ struct Job {
     target: TargetInfo,
     attempts: usize,
     approach: Option<PlannedMotion>,
+    /// Times this target was put back in the queue because a neighbour blocked every grasp.
+    deferred: usize,
 }
+
+/// Most times a target blocked by its neighbours waits for the others to be cleared.
+const MAX_DEFERRALS: usize = 2;
 
 /// Runs a scenario in closed loop; `observer` (a scorer) watches, never steers.
 pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Result<RunReport, RunError> {
@@ -270,7 +275,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         }
                     }
                     known.push(target.clone());
-                    queue.push_back(Job { target, attempts, approach: None });
+                    queue.push_back(Job { target, attempts, approach: None, deferred: 0 });
                 }
             }
             if let Some(every) = opts.gif_every_s
@@ -299,6 +304,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         &mut hand,
                         &known,
                         &mut current,
+                        &mut queue,
                         &mut report,
                         &mut prof,
                         opts.verbose,
@@ -563,6 +569,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                             &mut hand,
                             &known,
                             &mut current,
+                            &mut queue,
                             &mut report,
                             &mut prof,
                             opts.verbose,
@@ -725,6 +732,7 @@ fn failure_text(f: &PlanFailure) -> String {
     match f {
         PlanFailure::Unreachable(r) => format!("unreachable ({r})"),
         PlanFailure::NoPath(r) => format!("no path ({r})"),
+        PlanFailure::Blocked(r) => format!("blocked by a neighbour ({r})"),
     }
 }
 
@@ -770,6 +778,7 @@ fn start_job(
     hand: &mut HandController,
     known: &[TargetInfo],
     current: &mut Option<Job>,
+    queue: &mut VecDeque<Job>,
     report: &mut RunReport,
     prof: &mut StageProfile,
     verbose: bool,
@@ -802,9 +811,25 @@ fn start_job(
             *current = Some(job);
             Phase::Following { follower, then: Next::Approach, state: TaskState::ToGrasp }
         }
+        Err(PlanFailure::Blocked(r)) if job.deferred < MAX_DEFERRALS && !queue.is_empty() => {
+            let e = Event::new(
+                t,
+                TaskState::Idle,
+                Some(job.target.id),
+                format!("blocked by a neighbour ({r}); taking the others first"),
+            );
+            if verbose {
+                println!("{:8.2} s  idle       target {}  {}", t, job.target.id, e.what);
+            }
+            report.events.push(e);
+            job.deferred += 1;
+            queue.push_back(job);
+            Phase::Idle
+        }
         Err(f) => {
             let (stage, reason) = match &f {
                 PlanFailure::Unreachable(r) => (FailureStage::Unreachable, r.clone()),
+                PlanFailure::Blocked(r) => (FailureStage::Unreachable, format!("blocked by a neighbour: {r}")),
                 PlanFailure::NoPath(r) => (FailureStage::Planning, r.clone()),
             };
             let e = Event::new(t, TaskState::Idle, Some(job.target.id), format!("{}; skipping it", failure_text(&f)));
