@@ -15,9 +15,16 @@ pub trait JointTrajectory {
 
 /// `tr` sampled every `dt` s or a little less (evenly, both ends included).
 pub fn sampled(tr: &dyn JointTrajectory, dt: f64) -> Vec<JointVector> {
+    sampled_from(tr, 0.0, dt)
+}
+
+/// `tr` from its time `from` to its end, sampled every `dt` s or a little less (evenly, both
+/// ends included).
+pub fn sampled_from(tr: &dyn JointTrajectory, from: f64, dt: f64) -> Vec<JointVector> {
     let d = tr.duration();
-    let n = (d / dt.max(1e-4)).ceil().max(1.0) as usize;
-    (0..=n).map(|i| tr.sample(d * i as f64 / n as f64).0).collect()
+    let from = from.clamp(0.0, d);
+    let n = ((d - from) / dt.max(1e-4)).ceil().max(1.0) as usize;
+    (0..=n).map(|i| tr.sample(from + (d - from) * i as f64 / n as f64).0).collect()
 }
 
 /// Tracking error figures of one trajectory, rad.
@@ -36,8 +43,9 @@ pub struct TrackingStats {
 /// Seconds the speed scale takes to go from 1 to 0 (a pause) or back (a resume).
 pub const SPEED_RAMP_S: f64 = 0.5;
 
-/// Follows one trajectory from a start time, with a speed scale for pausing: the trajectory's
-/// own clock advances by `speed · dt` each step and the reference velocity is scaled with it, so
+/// Follows one trajectory, with a speed scale for pausing: the trajectory's own clock (0 when
+/// the follower is made, at simulated time `start`) advances by `speed · dt` with each
+/// [`Follower::command`] and the reference velocity is scaled with it, so
 /// the path is the same whatever the pauses, only its timing changes. The scale ramps linearly
 /// between 0 and 1 over [`SPEED_RAMP_S`] (a smooth stop, not a jump in the reference).
 pub struct Follower {
@@ -121,17 +129,9 @@ impl Follower {
     }
 
     /// The rest of the path, from the reference now to the end, sampled every `dt_s` of
-    /// trajectory time (both ends included).
+    /// trajectory time or a little less (both ends included).
     pub fn remaining(&self, dt_s: f64) -> Vec<JointVector> {
-        let d = self.traj.duration();
-        let mut out = Vec::new();
-        let mut s = self.clock;
-        while s < d {
-            out.push(self.traj.sample(s).0);
-            s += dt_s.max(1e-3);
-        }
-        out.push(self.traj.sample(d).0);
-        out
+        sampled_from(self.traj.as_ref(), self.clock, dt_s)
     }
 
     /// Advances the trajectory's clock by one physics step of `dt` seconds (the speed scale

@@ -32,7 +32,8 @@ pub enum PlanFailure {
     Unreachable(String),
     /// No path within the budget.
     NoPath(String),
-    /// Every grasp touches a neighbouring object, and the grasp would be free with the
+    /// No grasp plan with the neighbours on the table (the side approach's failure being that
+    /// its IK solutions collide or do not exist), while the grasp pose is free with the
     /// neighbours gone: worth trying again once they have been cleared.
     Blocked(String),
 }
@@ -136,6 +137,7 @@ impl Perception {
         let noisy = self.read(frame, prof);
         let Some(det) = self.detector.as_mut() else { return Vec::new() };
         let mask = crate::perception::Mask { width: ignore.width, height: ignore.height, data: ignore.data.clone() };
+        self.moving = false;
         let Ok(d) = det.process(&noisy, t, Some(&mask)) else { return Vec::new() };
         self.moving = d.components.iter().any(|c| c.status == crate::perception::ComponentStatus::Moving);
         let mut out = Vec::new();
@@ -222,9 +224,11 @@ const GRASP_TILTS_DEG: [f64; 3] = [0.0, 20.0, 35.0];
 /// Proximal angles of the hand for the reach, rad, tried in order: the open hand of the
 /// planner's model first; where every grasp with it touches a neighbour, the hand closed part
 /// way (pre-shaped), which is narrower. Measured on the planner's model (a side grasp of an
-/// upright cylinder from −x): the fingers keep 1 cm from a target of radius 45 mm up to
-/// 1.10 rad, and from one of 30 mm up to 1.40 rad; a neighbour 140 mm beside a 37.5 mm can is
-/// cleared from 1.10 rad, 160 mm beside it from 0.75 rad, while the open hand needs more.
+/// upright cylinder from −x, 1 cm margin): the fingers keep clear of a target of radius 45 mm
+/// up to 1.10 rad, and of one of 30 mm up to 1.40 rad; a neighbour 140 mm beside a 37.5 mm can
+/// is cleared from 1.10 rad, 160 mm beside it from 0.75 rad, while the open hand needs more.
+/// A pre-shaped plan is kept only if the fingers keep the planner's approach margin from the
+/// target all along the final approach.
 const GRASP_PRESHAPES_RAD: [f64; 3] = [crate::kinematics::HandConfig::open().proximal[0], 0.8, 1.1];
 
 /// The final approach of a grasp plan, sampled.
@@ -255,6 +259,16 @@ fn as_obstacle(t: &TargetInfo) -> crate::collision::Obstacle {
             Obstacle::upright_cylinder(&obstacle_name(t.id), c.x, c.y, z, radius, height)
         }
     }
+}
+
+/// The side grasp of `t` with its approach −n pitched down by `tilt_deg` (same grasp point,
+/// fingers still closing horizontally): a tilt lifts the wrist off the table for low objects.
+fn grasp_goal(t: &TargetInfo, tilt_deg: f64) -> crate::planning::GraspGoal {
+    let centre = t.base_centre + Vec3::new(0.0, 0.0, object_height(t) / 2.0);
+    let b = tilt_deg.to_radians();
+    let approach = -t.normal * b.cos() - Vec3::z() * b.sin();
+    let depth = (centre - t.grasp_point).dot(&approach).max(0.0);
+    crate::planning::GraspGoal::new(t.grasp_point, approach, depth)
 }
 
 fn object_height(t: &TargetInfo) -> f64 {
@@ -371,14 +385,13 @@ impl Motion {
         target: &TargetInfo,
         others: &[TargetInfo],
     ) -> Result<GraspMotion, PlanFailure> {
-        use crate::planning::{GraspGoal, GraspRequest};
+        use crate::planning::GraspRequest;
         let t0 = std::time::Instant::now();
         let mut objs: Vec<&TargetInfo> = vec![target];
         objs.extend(others.iter());
         let world = self.world(&objs)?;
         let q = &self.start(q);
         let target_id = world.obstacle_id(&obstacle_name(target.id));
-        let centre = target.base_centre + Vec3::new(0.0, 0.0, object_height(target) / 2.0);
         let mut found: Option<(Box<crate::planning::Plan>, f64)> = None;
         // the side approach's failure is the one reported: it is what people expect
         let mut side_failure: Option<PlanFailure> = None;
@@ -389,12 +402,7 @@ impl Motion {
                 params.open_hand = hand;
             }
             for tilt in GRASP_TILTS_DEG {
-                // the side approach −n pitched down by `tilt` (same grasp point, fingers still
-                // closing horizontally): lifts the wrist off the table for low objects
-                let b = tilt.to_radians();
-                let approach = -target.normal * b.cos() - Vec3::z() * b.sin();
-                let depth = (centre - target.grasp_point).dot(&approach).max(0.0);
-                let goal = GraspGoal::new(target.grasp_point, approach, depth);
+                let goal = grasp_goal(target, tilt);
                 let req = GraspRequest { start: *q, goal, target: target_id };
                 let budget_spent = match self.workspace_then_joint(|planner, rng| {
                     crate::planning::plan_grasp(&world, &req, planner, &params, rng)
@@ -511,17 +519,12 @@ impl Motion {
     /// True when the side grasp of `target` (any of the tilts, the open hand) has a collision
     /// free IK solution in the workcell with no other object on the table.
     fn feasible_alone(&mut self, q: &JointVector, target: &TargetInfo) -> bool {
-        use crate::planning::GraspGoal;
         let Ok(world) = self.world(&[target]) else { return false };
         let target_id = world.obstacle_id(&obstacle_name(target.id));
-        let centre = target.base_centre + Vec3::new(0.0, 0.0, object_height(target) / 2.0);
         let params = self.params;
         let mut rng = self.next_rng();
-        GRASP_TILTS_DEG.iter().any(|tilt| {
-            let b = tilt.to_radians();
-            let approach = -target.normal * b.cos() - Vec3::z() * b.sin();
-            let depth = (centre - target.grasp_point).dot(&approach).max(0.0);
-            let goal = GraspGoal::new(target.grasp_point, approach, depth);
+        GRASP_TILTS_DEG.iter().any(|&tilt| {
+            let goal = grasp_goal(target, tilt);
             crate::planning::grasp_feasible(&world, q, &goal, target_id, &params, params.ik_seeds, &mut rng).is_ok()
         })
     }
@@ -538,9 +541,16 @@ impl Motion {
         margin: f64,
     ) -> Option<String> {
         let name = obstacle_name(object.id);
-        let world = crate::collision::CollisionWorld::new(&self.arm, &[as_obstacle(object)]).ok()?;
+        // what cannot be checked counts as met
+        let world = match crate::collision::CollisionWorld::new(&self.arm, &[as_obstacle(object)]) {
+            Ok(w) => w,
+            Err(e) => return Some(format!("cannot check against {name}: {e}")),
+        };
         let cfg = crate::collision::CheckConfig::new(hand).with_margin(margin);
-        let hit = |c: crate::collision::Collision| (*c.b == *name).then(|| c.to_string());
+        // the world holds the object alone: a pair with anything else is a self pair
+        let hit = |c: crate::collision::Collision| {
+            (*c.b == *name || !c.distance.is_finite() || &*c.b == "non-finite motion").then(|| c.to_string())
+        };
         if let Some(q) = path.first()
             && let Some(c) = world.check(q, &cfg).and_then(hit)
         {

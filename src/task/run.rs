@@ -322,7 +322,9 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 // a person reaching in, or anything else moving in view: the reach waits for
                 // the scene to be still (a monitored stop), for at most MAX_HOLD_S
                 if matches!(*state, TaskState::ToGrasp | TaskState::Approach | TaskState::ToZero) {
-                    let hold = replan || (t - last_moving_t < QUIET_S && follower.paused_s() < MAX_HOLD_S);
+                    let moving = t - last_moving_t < QUIET_S;
+                    let capped = follower.paused_s() >= MAX_HOLD_S;
+                    let hold = replan || (moving && !capped);
                     if hold {
                         follower.pause();
                     } else {
@@ -330,17 +332,24 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                     }
                     if hold != holding {
                         holding = hold;
-                        let what = if hold {
-                            "something moves in the workspace: holding"
-                        } else {
-                            "the workspace is still: going on"
-                        };
-                        let e = Event::new(t, *state, current.as_ref().map(|j| j.target.id), what);
-                        log_event(&mut report, e, opts.verbose);
+                        // a stop to plan again has logged its own reason
+                        if !replan {
+                            let what = if hold {
+                                "something moves in the workspace: holding".to_string()
+                            } else if moving {
+                                format!("held {MAX_HOLD_S} s while the workspace kept moving: going on")
+                            } else {
+                                "the workspace is still: going on".to_string()
+                            };
+                            let e = Event::new(t, *state, current.as_ref().map(|j| j.target.id), what);
+                            log_event(&mut report, e, opts.verbose);
+                        }
                     }
                 }
                 follower.command(&mut sim);
-                if replan && follower.is_stopped() {
+                // a reach that meets a newly seen object is planned again once the arm has
+                // stopped, or at its end if it ends first: it never goes on to the next stage
+                if replan && (follower.is_stopped() || follower_done(follower, &sim)) {
                     replan = false;
                     holding = false;
                     if let Some(mut job) = current.take() {
@@ -349,6 +358,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                     }
                     new_phase = Some(Phase::Idle);
                 } else if follower_done(follower, &sim) {
+                    holding = false;
                     tracking_max = tracking_max.max(follower.stats().max_error_rad);
                     match *then {
                         Next::Approach => {
@@ -693,7 +703,7 @@ fn sim_step(
 
 /// How long nothing may move in view before a held reach goes on, s.
 const QUIET_S: f64 = 0.3;
-/// Longest a reach holds for motion in view, s (then it goes on: an object rolling on the
+/// Longest one motion holds for motion in view, s (then it goes on: an object rolling on the
 /// table must not stall the robot for good).
 const MAX_HOLD_S: f64 = 10.0;
 /// Sampling of a path when it is checked against a newly seen object, s of trajectory time.
@@ -812,6 +822,7 @@ fn start_job(
             Phase::Following { follower, then: Next::Approach, state: TaskState::ToGrasp }
         }
         Err(PlanFailure::Blocked(r)) if job.deferred < MAX_DEFERRALS && !queue.is_empty() => {
+            hand.preshape(hand.params().open_angle);
             let e = Event::new(
                 t,
                 TaskState::Idle,
@@ -827,6 +838,7 @@ fn start_job(
             Phase::Idle
         }
         Err(f) => {
+            hand.preshape(hand.params().open_angle);
             let (stage, reason) = match &f {
                 PlanFailure::Unreachable(r) => (FailureStage::Unreachable, r.clone()),
                 PlanFailure::Blocked(r) => (FailureStage::Unreachable, format!("blocked by a neighbour: {r}")),
