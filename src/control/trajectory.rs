@@ -47,7 +47,10 @@ pub const SPEED_RAMP_S: f64 = 0.5;
 /// the follower is made, at simulated time `start`) advances by `speed · dt` with each
 /// [`Follower::command`] and the reference velocity is scaled with it, so
 /// the path is the same whatever the pauses, only its timing changes. The scale ramps linearly
-/// between 0 and 1 over [`SPEED_RAMP_S`] (a smooth stop, not a jump in the reference).
+/// between 0 and 1 over [`SPEED_RAMP_S`] (a smooth stop, not a jump in the reference). The
+/// first command after the follower is made samples the trajectory at one step `dt`, so a
+/// follower made during the state machine's step ends one physics step after `start +
+/// duration` (when never paused).
 pub struct Follower {
     traj: Box<dyn JointTrajectory>,
     start: f64,

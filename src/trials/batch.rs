@@ -184,6 +184,7 @@ mod tests {
             failure_stage: None,
             objects: vec![],
             unexpected_contacts: 0,
+            contacts: vec![],
             sim_time_s: 1.0,
             wall_time_s: 0.1,
             profile: Default::default(),

@@ -52,6 +52,10 @@ pub struct TrialRecord {
     pub objects: Vec<ObjectRecord>,
     /// Contacts of the arm or hand with the table, bin or other objects (MuJoCo's contacts).
     pub unexpected_contacts: usize,
+    /// The unexpected contacts by pair (robot part class x what it touched), with the time of
+    /// the first episode and the number of episodes.
+    #[serde(default)]
+    pub contacts: Vec<super::scoring::UnexpectedContact>,
     /// Simulated time, s.
     pub sim_time_s: f64,
     /// Wall time, s.

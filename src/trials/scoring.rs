@@ -39,15 +39,19 @@ pub fn in_bin(p: &Vec3) -> bool {
     p.x > BIN_INNER_X.0 && p.x < BIN_INNER_X.1 && p.y > BIN_INNER_Y.0 && p.y < BIN_INNER_Y.1 && p.z < BIN_RIM_Z
 }
 
-/// A contact the pipeline should never have made.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+/// A contact the pipeline should never have made: one robot part class against one other
+/// thing, with when it first happened and how many separate episodes it had.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct UnexpectedContact {
-    /// Simulated time, s.
+    /// Simulated time of the first episode, s.
     pub t: f64,
     /// Robot geom class.
     pub robot: String,
     /// What it touched.
     pub other: String,
+    /// Episodes (a contact that starts again after a step without it is a new episode).
+    #[serde(default)]
+    pub episodes: usize,
 }
 
 /// What the scorer knows about one scenario object.
@@ -85,7 +89,7 @@ pub struct Scorer {
     touch_allowed: Option<usize>,
     touch_allowed_until: f64,
     previous_pairs: BTreeSet<(usize, usize)>,
-    /// Unexpected contacts (first occurrence of each pair).
+    /// Unexpected contacts, one entry per pair of robot part class and what it touched.
     pub unexpected: Vec<UnexpectedContact>,
     /// Number of unexpected contact episodes.
     pub unexpected_count: usize,
@@ -307,8 +311,19 @@ impl Observer for Scorer {
             pairs.insert(key);
             if !self.previous_pairs.contains(&key) {
                 self.unexpected_count += 1;
-                if self.unexpected.len() < 20 {
-                    self.unexpected.push(UnexpectedContact { t, robot: format!("{r:?}"), other: format!("{w:?}") });
+                let robot = format!("{r:?}");
+                let other = match w {
+                    GeomClass::Object(i) => self
+                        .objects
+                        .iter()
+                        .position(|o| o.sim_index == i)
+                        .and_then(|k| self.names.get(k).cloned())
+                        .unwrap_or_else(|| format!("{w:?}")),
+                    _ => format!("{w:?}"),
+                };
+                match self.unexpected.iter_mut().find(|u| u.robot == robot && u.other == other) {
+                    Some(u) => u.episodes += 1,
+                    None => self.unexpected.push(UnexpectedContact { t, robot, other, episodes: 1 }),
                 }
             }
             let _ = k;

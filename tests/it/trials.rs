@@ -6,10 +6,10 @@
 use super::common::*;
 use std::path::Path;
 
-/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit 8895139: 449/500 =
-/// 0.898 (Wilson 95 %: 0.868..0.922; at ffa7673 it was 406/500 = 0.812). The gate's own 30 trials
-/// (that batch's first 30) scored 28/30 at 8895139.
-const RATE_500: f64 = 0.898;
+/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit 13a89f0: 461/500 =
+/// 0.922 (Wilson 95 %: 0.895..0.942; at 8895139 it was 449/500 = 0.898). The gate's own 30 trials
+/// (that batch's first 30) scored 30/30 at 13a89f0.
+const RATE_500: f64 = 0.922;
 /// Trials in the gate and its batch seed.
 const N: usize = 30;
 const SEED: &str = "1";
