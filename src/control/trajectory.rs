@@ -44,16 +44,15 @@ pub struct TrackingStats {
 pub const SPEED_RAMP_S: f64 = 0.5;
 
 /// Follows one trajectory, with a speed scale for pausing: the trajectory's own clock (0 when
-/// the follower is made, at simulated time `start`) advances by `speed · dt` with each
-/// [`Follower::command`] and the reference velocity is scaled with it, so
+/// the follower is made) advances by `speed · dt` with each [`Follower::command`] and the
+/// reference velocity is scaled with it, so
 /// the path is the same whatever the pauses, only its timing changes. The scale ramps linearly
 /// between 0 and 1 over [`SPEED_RAMP_S`] (a smooth stop, not a jump in the reference). The
 /// first command after the follower is made samples the trajectory at one step `dt`, so a
-/// follower made during the state machine's step ends one physics step after `start +
-/// duration` (when never paused).
+/// follower made during the state machine's step at time t ends one physics step after
+/// t + duration (when never paused).
 pub struct Follower {
     traj: Box<dyn JointTrajectory>,
-    start: f64,
     clock: f64,
     speed: f64,
     target_speed: f64,
@@ -66,7 +65,6 @@ pub struct Follower {
 impl std::fmt::Debug for Follower {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Follower")
-            .field("start", &self.start)
             .field("clock", &self.clock)
             .field("speed", &self.speed)
             .field("duration", &self.traj.duration())
@@ -75,11 +73,10 @@ impl std::fmt::Debug for Follower {
 }
 
 impl Follower {
-    /// Starts following `traj` at simulated time `start`.
-    pub fn new(traj: Box<dyn JointTrajectory>, start: f64) -> Self {
+    /// Starts following `traj` from its beginning.
+    pub fn new(traj: Box<dyn JointTrajectory>) -> Self {
         Self {
             traj,
-            start,
             clock: 0.0,
             speed: 1.0,
             target_speed: 1.0,
@@ -88,11 +85,6 @@ impl Follower {
             sum_sq: 0.0,
             stats: TrackingStats::default(),
         }
-    }
-
-    /// Simulated time at which the trajectory started, s.
-    pub fn start(&self) -> f64 {
-        self.start
     }
 
     /// Duration of the trajectory at full speed, s.
@@ -260,7 +252,7 @@ mod tests {
         let to = JointVector::from_element(1.0);
         let mv = LinearMove::new(from, to, &JointVector::from_element(1.0), 2.0);
         let d = mv.duration();
-        let mut f = Follower::new(Box::new(mv.clone()), 0.0);
+        let mut f = Follower::new(Box::new(mv.clone()));
         let dt = 0.002;
         let mut t = 0.0;
         while t < d / 3.0 {

@@ -392,7 +392,7 @@ impl Motion {
         let world = self.world(&objs)?;
         let q = &self.start(q);
         let target_id = world.obstacle_id(&obstacle_name(target.id));
-        let mut found: Option<(Box<crate::planning::Plan>, f64)> = None;
+        let mut found: Option<(Box<crate::planning::Plan>, Option<f64>)> = None;
         // the side approach's failure is the one reported: it is what people expect
         let mut side_failure: Option<PlanFailure> = None;
         'hands: for (k, &preshape) in GRASP_PRESHAPES_RAD.iter().enumerate() {
@@ -416,7 +416,7 @@ impl Motion {
                         false
                     }
                     Ok(p) => {
-                        found = Some((p, preshape));
+                        found = Some((p, (k > 0).then_some(preshape)));
                         break 'hands;
                     }
                     Err((e, budget_spent)) => {
@@ -442,11 +442,7 @@ impl Motion {
         self.held = Some(Held { id: target.id, tcp_at_grasp: plan.goal_pose });
         let (to_pre, approach) = plan.split();
         let ms = t0.elapsed().as_secs_f64() * 1e3;
-        Ok(GraspMotion {
-            to_pre: Self::motion(to_pre, ms),
-            approach: Self::motion(approach, 0.0),
-            preshape: (preshape != GRASP_PRESHAPES_RAD[0]).then_some(preshape),
-        })
+        Ok(GraspMotion { to_pre: Self::motion(to_pre, ms), approach: Self::motion(approach, 0.0), preshape })
     }
 
     /// The [`crate::collision::Carried`] of `carried` in `world`, held as planned at the grasp.

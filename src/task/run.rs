@@ -377,7 +377,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                     log_event(&mut report, e, opts.verbose);
                                     report.plans.push(executed("grasp", Some(target.id), t, a.trajectory.as_ref()));
                                     new_phase = Some(Phase::Following {
-                                        follower: Follower::new(a.trajectory, t),
+                                        follower: Follower::new(a.trajectory),
                                         then: Next::Close,
                                         state: TaskState::Approach,
                                     });
@@ -435,7 +435,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                                 p.trajectory.as_ref(),
                                             ));
                                             new_phase = Some(Phase::Following {
-                                                follower: Follower::new(p.trajectory, t),
+                                                follower: Follower::new(p.trajectory),
                                                 then: Next::Release,
                                                 state: TaskState::ToThrow,
                                             });
@@ -548,7 +548,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                 opts.verbose,
                             );
                             new_phase = Some(Phase::Following {
-                                follower: Follower::new(p.trajectory, t),
+                                follower: Follower::new(p.trajectory),
                                 then: Next::CheckGrasp,
                                 state: TaskState::Lifting,
                             });
@@ -596,7 +596,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                 log_event(&mut report, e, opts.verbose);
                                 report.plans.push(executed("zero", None, t, p.trajectory.as_ref()));
                                 new_phase = Some(Phase::Following {
-                                    follower: Follower::new(p.trajectory, t),
+                                    follower: Follower::new(p.trajectory),
                                     then: Next::Idle,
                                     state: TaskState::ToZero,
                                 });
@@ -797,10 +797,11 @@ fn start_job(
     let t0 = Instant::now();
     let plan = motion.plan_grasp(q, &job.target, &others);
     prof.plan_s += t0.elapsed().as_secs_f64();
+    // the hand takes the shape the reach was planned with, on the way; open when none
+    let open = hand.params().open_angle;
+    hand.preshape(plan.as_ref().ok().and_then(|g| g.preshape).unwrap_or(open));
     match plan {
         Ok(super::pipeline::GraspMotion { to_pre, approach, preshape }) => {
-            // the hand takes the shape the reach was planned with, on the way
-            hand.preshape(preshape.unwrap_or(hand.params().open_angle));
             let what = match preshape {
                 Some(a) => format!("to the grasp pose, the hand pre-shaped to {a:.2} rad"),
                 None => "to the grasp pose".to_string(),
@@ -817,12 +818,11 @@ fn start_job(
             report.events.push(e);
             report.plans.push(executed("grasp", Some(job.target.id), t, to_pre.trajectory.as_ref()));
             job.approach = Some(approach);
-            let follower = Follower::new(to_pre.trajectory, t);
+            let follower = Follower::new(to_pre.trajectory);
             *current = Some(job);
             Phase::Following { follower, then: Next::Approach, state: TaskState::ToGrasp }
         }
         Err(PlanFailure::Blocked(r)) if job.deferred < MAX_DEFERRALS && !queue.is_empty() => {
-            hand.preshape(hand.params().open_angle);
             let e = Event::new(
                 t,
                 TaskState::Idle,
@@ -838,7 +838,6 @@ fn start_job(
             Phase::Idle
         }
         Err(f) => {
-            hand.preshape(hand.params().open_angle);
             let (stage, reason) = match &f {
                 PlanFailure::Unreachable(r) => (FailureStage::Unreachable, r.clone()),
                 PlanFailure::Blocked(r) => (FailureStage::Unreachable, format!("blocked by a neighbour: {r}")),
