@@ -34,6 +34,16 @@ impl Default for GraspParams {
 /// gauges read the same). A held object keeps 1–4 N·m on them.
 pub const HOLD_TORQUE_FRACTION: f64 = 0.5;
 
+/// While holding, a finger motor that feels less than this fraction of the stall torque is
+/// driven on to close ([`REGRIP_SPEED_FRACTION`] of the closing speed) until it feels it again:
+/// the set hold force. Without it the fingers stay where they stalled, and a tall can that
+/// settles in the grip (seen: 0.43 N m in all after a 10-s lift, from 4.5 at the stall) is held
+/// ever more loosely until it slides out on the way to the bin.
+pub const HOLD_REGRIP_FRACTION: f64 = 0.8;
+
+/// Speed of the re-grip, as a fraction of the closing speed.
+pub const REGRIP_SPEED_FRACTION: f64 = 0.25;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum HandPhase {
     /// Open at the open angle (or opening toward it).
@@ -105,9 +115,28 @@ impl HandController {
 
     /// True when every finger stalled on something (not on air).
     pub fn holding_object(&self, state: &HandState) -> bool {
-        self.phase == HandPhase::Holding
-            && (0..3).all(|i| self.stalled[i] && state.proximal[i] < self.params.closed_on_air_angle)
-            && state.finger_torque.iter().sum::<f64>() >= HOLD_TORQUE_FRACTION * self.params.stall_torque
+        self.why_not_holding(state).is_none()
+    }
+
+    /// Why [`Self::holding_object`] is false (the first reason), `None` when it is true.
+    pub fn why_not_holding(&self, state: &HandState) -> Option<String> {
+        if self.phase != HandPhase::Holding {
+            return Some(format!("the hand is {:?}, not holding", self.phase));
+        }
+        if let Some(i) = (0..3).find(|&i| !self.stalled[i]) {
+            return Some(format!("finger {} never stalled", i + 1));
+        }
+        if let Some(i) = (0..3).find(|&i| !(state.proximal[i] < self.params.closed_on_air_angle)) {
+            return Some(format!(
+                "finger {} closed to {:.2} rad (on air from {:.2})",
+                i + 1,
+                state.proximal[i],
+                self.params.closed_on_air_angle
+            ));
+        }
+        let sum = state.finger_torque.iter().sum::<f64>();
+        let need = HOLD_TORQUE_FRACTION * self.params.stall_torque;
+        (!(sum >= need)).then(|| format!("the fingers press with {sum:.2} N m in all, under {need:.2}"))
     }
 
     /// True once the hand is open again.
@@ -143,7 +172,18 @@ impl HandController {
                     self.phase = HandPhase::Holding;
                 }
             }
-            HandPhase::Holding => {}
+            HandPhase::Holding => {
+                // hold with a set force: a finger whose motor no longer feels the hold torque
+                // (the object settled in the grip, or is sliding) is driven on, slowly, until
+                // it does again; a finger on nothing runs to its stop and the grasp check sees it
+                let hold = HOLD_REGRIP_FRACTION * self.params.stall_torque;
+                for i in 0..3 {
+                    if s.finger_torque[i] < hold {
+                        self.targets[i] =
+                            (self.targets[i] + REGRIP_SPEED_FRACTION * self.params.close_speed * dt).min(2.443);
+                    }
+                }
+            }
         }
         sim.set_hand(&HandCommand { spread: self.spread, fingers: self.targets });
     }

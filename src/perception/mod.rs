@@ -95,6 +95,12 @@ pub struct DetectorParams {
     pub delta_per_m2: f64,
     /// Morphological opening radius of the foreground mask, px (default 1 = 3×3; 0 = off).
     pub open_radius_px: usize,
+    /// Neighbouring foreground pixels whose depths differ by more than this are not connected,
+    /// m (default 0.02; 0 or less: off). Two objects whose silhouettes touch in the image (a
+    /// tall can's side beside a neighbour) are one blob of the mask, but the nearer one's
+    /// outline is a jump in depth; one object's own surface is continuous (its steepest valid
+    /// side, at the 80° incidence limit, steps by ~2.5 cm per pixel only at its very edge).
+    pub split_depth_jump_m: f64,
     /// Smallest component kept, px (default 30).
     pub min_area_px: usize,
     /// Largest component kept, px (default 12000).
@@ -169,6 +175,7 @@ impl Default for DetectorParams {
             delta_m: 0.015,
             delta_per_m2: 0.004,
             open_radius_px: 1,
+            split_depth_jump_m: 0.02,
             min_area_px: 30,
             max_area_px: 12000,
             min_top_height_m: 0.03,

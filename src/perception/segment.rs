@@ -3,7 +3,9 @@
 //! front of the background can be an object, a pixel farther away is a hole), or, where the
 //! background has no depth, when its point stands `min_top_height_m` above the table. Both reduce
 //! to one precomputed per-pixel limit: foreground ⟺ `0 < N_k < limit_k`. Then a 3×3 opening on
-//! a bit-packed mask and 8-connected components.
+//! a bit-packed mask and 8-connected components, where two neighbours whose depths jump by more
+//! than `split_depth_jump_m` are not connected (objects whose silhouettes touch in the image are
+//! separate components: the nearer one's outline is a jump in depth).
 //!
 //! Pixel geometry: the base-frame point of pixel k at planar depth z is `C + z·r_k` (C = camera
 //! centre, r_k = R·((u−cx)/fx, (v−cy)/fy, 1)); its height above the table is `h_C + z·s_k` with
@@ -379,12 +381,16 @@ impl Segmenter {
             morph(&self.fg, &mut self.tmp, words, h, w, true);
             std::mem::swap(&mut self.fg, &mut self.tmp);
         }
-        self.components()
+        let jump = p.split_depth_jump_m as f32;
+        self.components(&frame.data, if jump > 0.0 { jump } else { f32::INFINITY })
     }
 
     /// 8-connected components of `fg` from its row runs (union–find on runs; a run touches the
-    /// runs of the row above that overlap it widened by one pixel).
-    fn components(&mut self) -> Vec<Blob> {
+    /// runs of the row above that overlap it widened by one pixel), where neighbouring pixels
+    /// whose depths (`depth`, row-major) differ by more than `jump` m are not connected: a run
+    /// is cut where the depth jumps, and two runs of adjacent rows join only through a pixel
+    /// pair that does not jump.
+    fn components(&mut self, depth: &[f32], jump: f32) -> Vec<Blob> {
         let (w, h, words) = (self.w, self.h, self.words);
         let mut runs: Vec<(usize, usize, usize)> = Vec::new(); // (v, u0, u1 inclusive)
         let mut row_start = vec![0usize; h + 1];
@@ -416,7 +422,15 @@ impl Segmenter {
                     break;
                 }
                 let e = e.min(w);
-                runs.push((v, start, e - 1));
+                let z = &depth[v * w..(v + 1) * w];
+                let mut a = start;
+                for x in start + 1..e {
+                    if (z[x] - z[x - 1]).abs() > jump {
+                        runs.push((v, a, x - 1));
+                        a = x;
+                    }
+                }
+                runs.push((v, a, e - 1));
                 u = e;
             }
         }
@@ -440,9 +454,17 @@ impl Segmenter {
                 }
                 let mut q = k;
                 while q < prev.end && runs[q].1 <= a1 + 1 {
-                    let (ra, rb) = (find(&mut parent, r), find(&mut parent, q));
-                    if ra != rb {
-                        parent[ra.max(rb)] = ra.min(rb);
+                    let (_, b0, b1) = runs[q];
+                    // some pixel of this run and an 8-neighbour of it in the run above that
+                    // do not jump in depth
+                    let (z, za) = (&depth[v * w..(v + 1) * w], &depth[(v - 1) * w..v * w]);
+                    let joined = (a0.max(b0.saturating_sub(1))..=a1.min(b1 + 1))
+                        .any(|x| (x.saturating_sub(1).max(b0)..=(x + 1).min(b1)).any(|y| (z[x] - za[y]).abs() <= jump));
+                    if joined {
+                        let (ra, rb) = (find(&mut parent, r), find(&mut parent, q));
+                        if ra != rb {
+                            parent[ra.max(rb)] = ra.min(rb);
+                        }
                     }
                     q += 1;
                 }
@@ -618,14 +640,21 @@ mod tests {
         let m: [u8; 64] = std::array::from_fn(|_| rng.random_range(0..2));
         let want = m.iter().enumerate().fold(0u64, |a, (i, b)| a | (*b as u64) << i);
         assert_eq!(pack_bytes(&m), want);
-        for (w, h, p) in [(130usize, 40usize, 0.45), (64, 30, 0.6), (200, 20, 0.3)] {
+        // flat depth, connectivity alone; then three depth levels, two of them 3 cm apart (joined)
+        // and one 0.5 m behind (cut off by the jump)
+        let cases =
+            [(130usize, 40usize, 0.45, false), (64, 30, 0.6, false), (200, 20, 0.3, false), (130, 40, 0.7, true)];
+        for (w, h, p, levels) in cases {
+            let depth: Vec<f32> =
+                (0..w * h).map(|_| if levels { [1.0, 1.03, 1.5][rng.random_range(0..3)] } else { 1.2 }).collect();
+            let jump = if levels { 0.04 } else { f32::INFINITY };
             let ign: Vec<bool> = (0..w * h).map(|_| rng.random_bool(0.05)).collect();
             // as in the pipeline, ignored pixels are never foreground
             let mask: Vec<bool> = (0..w * h).map(|i| rng.random_bool(p) && !ign[i]).collect();
             let mut seg = Segmenter::new(w, h);
             seg.fg = bits_from(&mask, w, h);
             seg.ign = bits_from(&ign, w, h);
-            let blobs = seg.components();
+            let blobs = seg.components(&depth, jump);
             // naive: 8-connected flood fill
             let mut label = vec![usize::MAX; w * h];
             let mut naive: Vec<Vec<u32>> = Vec::new();
@@ -640,7 +669,7 @@ mod tests {
                 while let Some(i) = stack.pop() {
                     px.push(i as u32);
                     for j in neighbours8(i, w, h) {
-                        if mask[j] && label[j] == usize::MAX {
+                        if mask[j] && label[j] == usize::MAX && (depth[j] - depth[i]).abs() <= jump {
                             label[j] = id;
                             stack.push(j);
                         }
@@ -652,7 +681,7 @@ mod tests {
             let mut got: Vec<Vec<u32>> = blobs.iter().map(|b| b.pixels.clone()).collect();
             got.sort();
             naive.sort();
-            assert_eq!(got, naive, "{w}x{h}");
+            assert_eq!(got, naive, "{w}x{h} levels {levels}");
             for b in &blobs {
                 let touches = b.pixels.iter().any(|&k| neighbours4(k as usize, w, h).any(|j| ign[j]));
                 assert_eq!(b.touches_ignored, touches);

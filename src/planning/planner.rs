@@ -1250,6 +1250,87 @@ pub fn plan_lift(
     }
 }
 
+/// Lengths of the straight escapes [`plan_escape`] tries, m, with their directions: up, back
+/// out along the tool axis, both at once, and further up.
+const ESCAPES: [(f64, f64, f64); 4] = [(0.05, 1.0, 0.0), (0.05, 0.0, 1.0), (0.07, 1.0, 1.0), (0.10, 1.0, 0.0)];
+
+/// A short straight move of the tcp (orientation kept) out of a start that touches nothing but
+/// lies within `margin` of something: a reach stopped short of an object seen late, a hand
+/// beside a neighbour after a failed grasp. The moves of [`ESCAPES`] (5 cm up, 5 cm back along
+/// the tool axis, 7 cm up and back, 10 cm up) are tried in order, each checked with no margin
+/// (hand `hand`, carrying `carried`); the first whose end is clear with `margin` is the plan.
+/// A start that touches something with no margin is refused (StartInCollision), one no move
+/// frees too (Collision). The caller calls it for a start within the margin only.
+pub fn plan_escape(
+    world: &CollisionWorld,
+    start: &JointVector,
+    hand: HandConfig,
+    carried: Option<Carried>,
+    margin: f64,
+    p: &PlanParams,
+) -> PlanOutcome {
+    let t0 = Instant::now();
+    let none = Failures::default();
+    if !valid_start(world, start) || !margin.is_finite() {
+        return no_plan(UnreachableReason::InvalidInput, "the start or the margin is not finite", t0, &none, 0);
+    }
+    let mut tight = CheckConfig::new(hand).with_margin(0.0);
+    tight.carried = carried;
+    let full = tight.with_margin(margin);
+    if let Some(c) = world.check(start, &tight) {
+        return no_plan(UnreachableReason::StartInCollision, format!("the start touches: {c}"), t0, &none, 0);
+    }
+    let t = fk(world.arm(), start);
+    let back = -(t.rotation * Vec3::z());
+    let mut last: Option<Collision> = world.check(start, &full);
+    let mut moves: Vec<Vec3> = Vec::new();
+    for (len, up, bk) in ESCAPES {
+        let d = Vec3::z() * up + back * bk;
+        if let Some(d) = d.try_normalize(1e-9) {
+            moves.push(d * len);
+        }
+    }
+    for d in &moves {
+        let goal = Pose::from_parts(nalgebra::Translation3::from(t.translation.vector + d), t.rotation);
+        match cartesian_segment(world, p, start, &goal, &tight) {
+            Ok(seg) => {
+                let end = seg.last().copied().unwrap_or(*start);
+                if let Some(c) = world.check(&end, &full) {
+                    last = Some(c);
+                    continue;
+                }
+                let checks = Checks { tree: tight, zone: None };
+                let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+                let mut q = vec![*start];
+                q.extend(seg);
+                return finish(
+                    world,
+                    p,
+                    Planner::Workspace,
+                    (q, tight),
+                    Vec::new(),
+                    &checks,
+                    (Vec::new(), tight),
+                    goal,
+                    t0,
+                    0,
+                    1,
+                    &mut rng,
+                );
+            }
+            Err((_, c)) => last = c.or(last),
+        }
+    }
+    let c = last.map(|c| format!(" (e.g. {c})")).unwrap_or_default();
+    no_plan(
+        UnreachableReason::Collision,
+        format!("no straight move of 5-10 cm up or back takes the start out of the margin{c}"),
+        t0,
+        &none,
+        moves.len(),
+    )
+}
+
 /// Plans to a joint configuration `goal` (e.g. back to the zero pose), with joint-space
 /// RRT-Connect whatever the planner (the goal is a configuration, not a tcp pose; a workspace
 /// tree would reach the pose in another arm configuration). `carried` as in [`plan_throw`].

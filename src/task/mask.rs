@@ -1,7 +1,12 @@
 //! Where the robot is in the depth image: the arm's and hand's collision shapes (from the URDF,
 //! posed by forward kinematics of the measured joint angles) and the carried object, projected
 //! through the calibrated camera (eq. 1–3) and dilated. The detector ignores these pixels: the
-//! robot is not background, and it moves. Pure geometry: no simulator.
+//! robot is not background, and it moves. With a [`ProjectorShadow`] the mask also covers the
+//! robot's shadow: the Kinect sees depth only where its projector lights the scene, and the arm
+//! above the table casts a hole in the depth image beside itself (to its left, up to ~8 px of
+//! the 320-px frame for a hand 0.5 m above the table). A top seen through that hole is cut
+//! short and fits a wrong outline; masked, it counts as occluded, and the detector waits for a
+//! clear view. Pure geometry: no simulator.
 
 use crate::camera::CameraCalibration;
 use crate::kinematics::{ArmModel, HandConfig, LinkShape, ShapeKind};
@@ -27,6 +32,39 @@ impl PixelMask {
     /// Fraction of pixels set.
     pub fn fraction(&self) -> f64 {
         self.data.iter().filter(|x| **x).count() as f64 / self.data.len().max(1) as f64
+    }
+}
+
+/// Where the Kinect's projector is and what its light falls on, to cast the robot's shadow.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProjectorShadow {
+    /// Projector position in the depth camera's optical frame, m (the Kinect v1: 0.075 m along
+    /// +x, shared HARDWARE.md §3.4).
+    pub projector_cam: Vec3,
+    /// The surface the shadow is cast on, base frame: unit normal (up) and offset
+    /// (`normal·p = offset`): the table plane the detector fitted. Objects standing on it are
+    /// nearer the robot, so their share of the shadow lies within the table's.
+    pub plane_normal: Vec3,
+    /// See `plane_normal`.
+    pub plane_offset: f64,
+}
+
+impl ProjectorShadow {
+    /// Where the projector's ray through `p` (camera frame) meets the plane (camera frame), or
+    /// `None` when it meets it behind `p` or not at all.
+    fn cast(&self, p: &Vec3, base_from_cam: &Pose, cam_from_base: &Pose) -> Option<Vec3> {
+        let o = (base_from_cam * nalgebra::Point3::from(self.projector_cam)).coords;
+        let pb = (base_from_cam * nalgebra::Point3::from(*p)).coords;
+        let d = pb - o;
+        let den = self.plane_normal.dot(&d);
+        if den.abs() < 1e-12 {
+            return None;
+        }
+        let s = (self.plane_offset - self.plane_normal.dot(&o)) / den;
+        if !(s >= 1.0) || !s.is_finite() {
+            return None;
+        }
+        Some((cam_from_base * nalgebra::Point3::from(o + d * s)).coords)
     }
 }
 
@@ -157,7 +195,8 @@ fn fill_convex(mask: &mut PixelMask, hull: &[(f64, f64)], dilate: f64) {
 }
 
 /// Mask of the robot (every link shape of the URDF tree at `q`, `hand`) plus `extra` shapes
-/// (e.g. the carried object, posed in the base frame), dilated by `dilate_px` pixels.
+/// (e.g. the carried object, posed in the base frame), dilated by `dilate_px` pixels; with
+/// `shadow`, each shape's hull also takes in the shadow it casts on the table.
 pub fn robot_mask(
     arm: &ArmModel,
     q: &JointVector,
@@ -165,6 +204,7 @@ pub fn robot_mask(
     calib: &CameraCalibration,
     extra: &[(LinkShape, Pose)],
     dilate_px: f64,
+    shadow: Option<&ProjectorShadow>,
 ) -> PixelMask {
     let k = &calib.intrinsics;
     let mut mask = PixelMask::new(k.width, k.height);
@@ -177,7 +217,10 @@ pub fn robot_mask(
         if pts.iter().any(|p| p.z < 0.05) {
             return;
         }
-        let proj: Vec<(f64, f64)> = pts.iter().filter_map(|p| k.project(p)).collect();
+        let cast: Vec<Vec3> = shadow
+            .map(|s| pts.iter().filter_map(|p| s.cast(p, &calib.base_from_camera, &cam_from_base)).collect())
+            .unwrap_or_default();
+        let proj: Vec<(f64, f64)> = pts.iter().chain(&cast).filter_map(|p| k.project(p)).collect();
         fill_convex(mask, &convex_hull(proj), dilate_px);
     };
     for (t, link) in arm.tree.iter().enumerate() {
@@ -194,6 +237,37 @@ pub fn robot_mask(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shadow_of_the_hand_over_the_table_is_masked_to_its_left() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let arm = ArmModel::from_urdf_file(root.join("models/powercube_lwa3_bh8.urdf")).expect("urdf");
+        let calib = CameraCalibration::load(&root.join("scenes/kinect_calibration.toml")).expect("calibration");
+        let q = JointVector::from_column_slice(&[0.0, -0.3, 0.0, -0.9, 0.0, -0.6, 0.0]);
+        let hand = HandConfig::open();
+        let shadow =
+            ProjectorShadow { projector_cam: Vec3::new(0.075, 0.0, 0.0), plane_normal: Vec3::z(), plane_offset: 0.53 };
+        let plain = robot_mask(&arm, &q, &hand, &calib, &[], 0.0, None);
+        let with = robot_mask(&arm, &q, &hand, &calib, &[], 0.0, Some(&shadow));
+        assert!(plain.data.iter().zip(&with.data).all(|(a, b)| !a || *b), "the shadow only adds");
+        let w = plain.width;
+        let mut added = 0;
+        for v in 0..plain.height {
+            let row = |m: &PixelMask| (0..w).filter(|&u| m.data[v * w + u]).collect::<Vec<_>>();
+            let (p, s) = (row(&plain), row(&with));
+            if let (Some(&p_lo), Some(&s_lo), Some(&p_hi), Some(&s_hi)) = (p.first(), s.first(), p.last(), s.last()) {
+                // a shadow lies to the left (smaller u) of what casts it, never to the right
+                assert!(s_lo <= p_lo && s_hi == p_hi, "row {v}: {p_lo}..{p_hi} vs {s_lo}..{s_hi}");
+                added += p_lo - s_lo;
+            }
+        }
+        assert!(added > 0, "the hand above the table casts a shadow");
+        // a projector at the camera itself casts no shadow beyond the robot
+        let none = ProjectorShadow { projector_cam: Vec3::zeros(), ..shadow };
+        let same = robot_mask(&arm, &q, &hand, &calib, &[], 0.0, Some(&none));
+        let extra = same.data.iter().zip(&plain.data).filter(|(a, b)| **a && !**b).count();
+        assert!(extra * 50 < plain.data.iter().filter(|x| **x).count(), "{extra} px beyond the robot");
+    }
 
     #[test]
     fn hull_of_a_square_fills_it() {

@@ -55,6 +55,9 @@ pub struct GraspMotion {
     pub approach: PlannedMotion,
     /// Proximal angle the hand is pre-shaped to before the reach, rad.
     pub preshape: Option<f64>,
+    /// The grasp point the plan ends at, base frame, m: the detector's, or the same side of an
+    /// upright cylinder turned about its axis.
+    pub grasp_point: Vec3,
 }
 
 /// Kinect noise + detector.
@@ -150,6 +153,19 @@ impl Perception {
         out
     }
 
+    /// The robot's shadow as the detector must allow for it: the Kinect's projector (at
+    /// [`crate::camera::KinectNoiseParams`]'s baseline, the sensor's) lighting the table plane the
+    /// background fit found; `None` before the background is learnt.
+    pub fn projector_shadow(&self) -> Option<crate::task::mask::ProjectorShadow> {
+        let t = self.detector.as_ref()?.table();
+        let b = crate::camera::KinectNoiseParams::default().baseline_m;
+        Some(crate::task::mask::ProjectorShadow {
+            projector_cam: Vec3::new(b, 0.0, 0.0),
+            plane_normal: t.normal,
+            plane_offset: t.offset,
+        })
+    }
+
     /// True when the last frame held a foreground component of object size that is still
     /// changing (eq. 5): a person's hand reaching in, an object being set down or rolling. The
     /// robot's own pixels are ignored, so its motion alone does not count.
@@ -191,6 +207,26 @@ impl JointTrajectory for Timed {
     fn sample(&self, t: f64) -> (JointVector, JointVector) {
         let p = self.0.sample(t);
         (p.q, p.qd)
+    }
+}
+
+/// Trajectories followed one after the other (each starts where the one before ends).
+struct Chain(Vec<Timed>);
+
+impl JointTrajectory for Chain {
+    fn duration(&self) -> f64 {
+        self.0.iter().map(|t| t.duration()).sum()
+    }
+    fn sample(&self, t: f64) -> (JointVector, JointVector) {
+        let mut t = t;
+        for (k, part) in self.0.iter().enumerate() {
+            let d = part.duration();
+            if t <= d || k + 1 == self.0.len() {
+                return part.sample(t);
+            }
+            t -= d;
+        }
+        (JointVector::zeros(), JointVector::zeros())
     }
 }
 
@@ -244,6 +280,34 @@ const IK_RESTARTS: usize = 20;
 /// `Motion::start`).
 const START_LIMIT_SLACK_RAD: f64 = 0.05;
 
+/// How far the base of an object is lifted above the top of a neighbour beside it, m.
+const LIFT_CLEARANCE_M: f64 = 0.03;
+
+/// Highest lift asked for, m (a lift the wrist cannot make in full is made in part).
+const MAX_LIFT_M: f64 = 0.30;
+
+/// Horizontal gap within which a neighbour counts as beside the carried object, m: its
+/// footprint's bounding circle comes this close to the carried one's.
+const BESIDE_GAP_M: f64 = 0.08;
+
+/// The lift, m, at least `min_dz`, that takes the base of `carried` [`LIFT_CLEARANCE_M`] above
+/// the top of every object of `others` beside it (bounding circles closer than
+/// [`BESIDE_GAP_M`]), at most [`MAX_LIFT_M`].
+pub fn lift_height(carried: &TargetInfo, others: &[TargetInfo], min_dz: f64) -> f64 {
+    let reach = |t: &TargetInfo| match t.shape {
+        crate::sim::ObjectShape::Box { size } => 0.5 * (size[0] * size[0] + size[1] * size[1]).sqrt(),
+        crate::sim::ObjectShape::Cylinder { radius, .. } => radius,
+    };
+    let c = carried.base_centre;
+    others
+        .iter()
+        .filter(|o| o.id != carried.id)
+        .filter(|o| (o.base_centre - c).xy().norm() < reach(carried) + reach(o) + BESIDE_GAP_M)
+        .map(|o| o.base_centre.z + object_height(o) + LIFT_CLEARANCE_M - c.z)
+        .fold(min_dz, f64::max)
+        .min(MAX_LIFT_M.max(min_dz))
+}
+
 /// Name of a detected object's obstacle in the planner's world.
 fn obstacle_name(id: usize) -> String {
     format!("object_{id}")
@@ -263,13 +327,47 @@ fn as_obstacle(t: &TargetInfo) -> crate::collision::Obstacle {
 
 /// The side grasp of `t` with its approach −n pitched down by `tilt_deg` (same grasp point,
 /// fingers still closing horizontally): a tilt lifts the wrist off the table for low objects.
-fn grasp_goal(t: &TargetInfo, tilt_deg: f64) -> crate::planning::GraspGoal {
+/// `azimuth_rad` turns the grasped face about the object's vertical axis first (grasp point and
+/// normal together); only an upright cylinder, whose side is the same all round, is turned.
+fn grasp_goal(t: &TargetInfo, tilt_deg: f64, azimuth_rad: f64) -> crate::planning::GraspGoal {
     let centre = t.base_centre + Vec3::new(0.0, 0.0, object_height(t) / 2.0);
+    let (point, normal) = turned_face(t, &centre, azimuth_rad);
     let b = tilt_deg.to_radians();
-    let approach = -t.normal * b.cos() - Vec3::z() * b.sin();
-    let depth = (centre - t.grasp_point).dot(&approach).max(0.0);
-    crate::planning::GraspGoal::new(t.grasp_point, approach, depth)
+    let approach = -normal * b.cos() - Vec3::z() * b.sin();
+    let depth = (centre - point).dot(&approach).max(0.0);
+    crate::planning::GraspGoal::new(point, approach, depth)
 }
+
+/// Grasp point and outward normal of `t`'s grasped face turned by `azimuth_rad` about the
+/// vertical through `centre` (a box keeps its face: its other faces are other grasps).
+fn turned_face(t: &TargetInfo, centre: &Vec3, azimuth_rad: f64) -> (Vec3, Vec3) {
+    match t.shape {
+        crate::sim::ObjectShape::Cylinder { .. } if azimuth_rad != 0.0 => {
+            let r = nalgebra::Rotation3::from_axis_angle(&Vec3::z_axis(), azimuth_rad);
+            (centre + r * (t.grasp_point - centre), r * t.normal)
+        }
+        _ => (t.grasp_point, t.normal),
+    }
+}
+
+/// Azimuths of the grasped face to try, rad, in order: the detector's face (the paper's left
+/// side) first; for an upright cylinder then the face turned by 30° and 60° each way, the turn
+/// toward the robot's base first (the hand comes from the base: a face turned toward it needs
+/// less wrist twist, and a face turned away from a neighbour beside the approach keeps the
+/// fingers off it).
+fn grasp_azimuths(t: &TargetInfo) -> Vec<f64> {
+    if !matches!(t.shape, crate::sim::ObjectShape::Cylinder { .. }) {
+        return vec![0.0];
+    }
+    // sign of the turn from the face normal to the direction from the object to the base
+    let to_base = -t.base_centre;
+    let cross = t.normal.x * to_base.y - t.normal.y * to_base.x;
+    let s = if cross < 0.0 { -1.0 } else { 1.0 };
+    std::iter::once(0.0).chain(GRASP_AZIMUTHS_DEG.iter().flat_map(|&a| [s * a, -s * a])).map(f64::to_radians).collect()
+}
+
+/// Turns of a cylinder's grasped face beyond the detector's, degrees (each tried both ways).
+const GRASP_AZIMUTHS_DEG: [f64; 2] = [30.0, 60.0];
 
 fn object_height(t: &TargetInfo) -> f64 {
     match t.shape {
@@ -376,6 +474,44 @@ impl Motion {
         PlannedMotion { trajectory: Box::new(Timed(t)), planning_ms: ms }
     }
 
+    /// [`Self::motion`] of `t` after the escape `escape`, when there is one.
+    fn motion_after(
+        escape: Option<crate::planning::Trajectory>,
+        t: crate::planning::Trajectory,
+        ms: f64,
+    ) -> PlannedMotion {
+        match escape {
+            Some(e) => PlannedMotion { trajectory: Box::new(Chain(vec![Timed(e), Timed(t)])), planning_ms: ms },
+            None => Self::motion(t, ms),
+        }
+    }
+
+    /// A start `q` within the planner's margin of something it does not touch (a reach stopped
+    /// short of an object seen late, a hand beside a neighbour after a failed grasp): the
+    /// straight escape out of the margin ([`crate::planning::plan_escape`]) and its end, which
+    /// the plan then starts from. A start that keeps the margin, or that no escape frees, is
+    /// returned as it is (and the plan reports it).
+    fn escape(
+        &self,
+        world: &crate::collision::CollisionWorld,
+        q: &JointVector,
+        hand: crate::kinematics::HandConfig,
+        carried: Option<crate::collision::Carried>,
+    ) -> (JointVector, Option<crate::planning::Trajectory>) {
+        let mut cfg = crate::collision::CheckConfig::new(hand).with_margin(self.params.margin);
+        cfg.carried = carried;
+        if world.check(q, &cfg).is_none() {
+            return (*q, None);
+        }
+        match crate::planning::plan_escape(world, q, hand, carried, self.params.margin, &self.params) {
+            crate::planning::PlanOutcome::Found(p) => {
+                let end = p.trajectory.sample(p.trajectory.duration()).q;
+                (end, Some(p.trajectory))
+            }
+            crate::planning::PlanOutcome::Unreachable(_) => (*q, None),
+        }
+    }
+
     /// Path from `q` to the pre-grasp pose of `target`, and the straight final approach. The
     /// workspace RRT (the paper's planner) first; when it finds nothing, the joint-space
     /// RRT-Connect with the same goal, as the paper re-plans once before giving up.
@@ -390,19 +526,21 @@ impl Motion {
         let mut objs: Vec<&TargetInfo> = vec![target];
         objs.extend(others.iter());
         let world = self.world(&objs)?;
-        let q = &self.start(q);
+        let (q, escape) = self.escape(&world, &self.start(q), self.params.open_hand, None);
+        let q = &q;
         let target_id = world.obstacle_id(&obstacle_name(target.id));
-        let mut found: Option<(Box<crate::planning::Plan>, Option<f64>)> = None;
+        let mut found: Option<(Box<crate::planning::Plan>, Option<f64>, Vec3)> = None;
         // the side approach's failure is the one reported: it is what people expect
         let mut side_failure: Option<PlanFailure> = None;
+        let azimuths = grasp_azimuths(target);
         'hands: for (k, &preshape) in GRASP_PRESHAPES_RAD.iter().enumerate() {
             let mut params = self.params;
             let hand = crate::kinematics::HandConfig { spread: 0.0, proximal: [preshape; 3] };
             if k > 0 {
                 params.open_hand = hand;
             }
-            for tilt in GRASP_TILTS_DEG {
-                let goal = grasp_goal(target, tilt);
+            for (azimuth, tilt) in azimuths.iter().flat_map(|&a| GRASP_TILTS_DEG.map(|t| (a, t))) {
+                let goal = grasp_goal(target, tilt, azimuth);
                 let req = GraspRequest { start: *q, goal, target: target_id };
                 let budget_spent = match self.workspace_then_joint(|planner, rng| {
                     crate::planning::plan_grasp(&world, &req, planner, &params, rng)
@@ -416,7 +554,7 @@ impl Motion {
                         false
                     }
                     Ok(p) => {
-                        found = Some((p, (k > 0).then_some(preshape)));
+                        found = Some((p, (k > 0).then_some(preshape), goal.grasp_point));
                         break 'hands;
                     }
                     Err((e, budget_spent)) => {
@@ -438,11 +576,16 @@ impl Motion {
             return Err(PlanFailure::Blocked(why.clone()));
         }
         let result = found.ok_or_else(|| side_failure.unwrap_or(PlanFailure::Unreachable("no approach tried".into())));
-        let (plan, preshape) = result?;
+        let (plan, preshape, grasp_point) = result?;
         self.held = Some(Held { id: target.id, tcp_at_grasp: plan.goal_pose });
         let (to_pre, approach) = plan.split();
         let ms = t0.elapsed().as_secs_f64() * 1e3;
-        Ok(GraspMotion { to_pre: Self::motion(to_pre, ms), approach: Self::motion(approach, 0.0), preshape })
+        Ok(GraspMotion {
+            to_pre: Self::motion_after(escape, to_pre, ms),
+            approach: Self::motion(approach, 0.0),
+            preshape,
+            grasp_point,
+        })
     }
 
     /// The [`crate::collision::Carried`] of `carried` in `world`, held as planned at the grasp.
@@ -457,28 +600,33 @@ impl Motion {
         Some(world.carry(id, &h.tcp_at_grasp))
     }
 
-    /// Straight lift by `dz` metres from the grasp, carrying `carried` (which may touch the
-    /// table it is lifted off).
+    /// Straight lift from the grasp, carrying `carried` (which may touch the table it is lifted
+    /// off), by `dz` metres or more: high enough that the carried object's base clears the top
+    /// of every neighbour in `others` beside it (see [`lift_height`]), so that the throw starts
+    /// clear of them.
     pub fn plan_lift(
         &mut self,
         q: &JointVector,
         dz: f64,
         carried: Option<&TargetInfo>,
+        others: &[TargetInfo],
     ) -> Result<PlannedMotion, PlanFailure> {
         let t0 = std::time::Instant::now();
+        let want = carried.map_or(dz, |c| lift_height(c, others, dz));
         let objs: Vec<&TargetInfo> = carried.into_iter().collect();
         let world = self.world(&objs)?;
         let q = &self.start(q);
         let c = self.carried_in(&world, carried);
         let support = world.obstacle_id("table_top");
-        // a straight lift the wrist cannot make in full is made in part: the throw plan starts
-        // from wherever it ends
-        let mut plan = Self::outcome(crate::planning::plan_lift(&world, q, dz, c, support, &self.params));
-        for part in [0.5, 0.25] {
-            if plan.is_ok() {
-                break;
+        // a straight lift the wrist cannot make in full is made in part (the lift over the
+        // neighbours, then `dz`, half and a quarter of it): the throw plan starts from wherever
+        // it ends
+        let mut plan = Self::outcome(crate::planning::plan_lift(&world, q, want, c, support, &self.params));
+        for h in [dz, dz * 0.5, dz * 0.25] {
+            if plan.is_ok() || h >= want {
+                continue;
             }
-            if let Ok(p) = Self::outcome(crate::planning::plan_lift(&world, q, dz * part, c, support, &self.params)) {
+            if let Ok(p) = Self::outcome(crate::planning::plan_lift(&world, q, h, c, support, &self.params)) {
                 plan = Ok(p);
             }
         }
@@ -499,8 +647,9 @@ impl Motion {
         let mut objs: Vec<&TargetInfo> = vec![carried];
         objs.extend(others.iter());
         let world = self.world(&objs)?;
-        let q = &self.start(q);
         let c = self.carried_in(&world, Some(carried));
+        let (q, escape) = self.escape(&world, &self.start(q), self.params.carry_hand, c);
+        let q = &q;
         // already lifted off the table by plan_lift
         let mut p = self.params;
         p.lift_height = 0.0;
@@ -509,7 +658,7 @@ impl Motion {
         let plan = self
             .workspace_then_joint(|planner, rng| crate::planning::plan_throw(&world, &req, planner, &p, rng))
             .map_err(|(e, _)| e)?;
-        Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
+        Ok(Self::motion_after(escape, plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
     }
 
     /// True when the side grasp of `target` (any of the tilts, the open hand) has a collision
@@ -519,8 +668,9 @@ impl Motion {
         let target_id = world.obstacle_id(&obstacle_name(target.id));
         let params = self.params;
         let mut rng = self.next_rng();
-        GRASP_TILTS_DEG.iter().any(|&tilt| {
-            let goal = grasp_goal(target, tilt);
+        let azimuths = grasp_azimuths(target);
+        azimuths.iter().flat_map(|&a| GRASP_TILTS_DEG.map(|t| (a, t))).any(|(azimuth, tilt)| {
+            let goal = grasp_goal(target, tilt, azimuth);
             crate::planning::grasp_feasible(&world, q, &goal, target_id, &params, params.ik_seeds, &mut rng).is_ok()
         })
     }
@@ -561,11 +711,11 @@ impl Motion {
         self.held = None;
         let objs: Vec<&TargetInfo> = known.iter().collect();
         let world = self.world(&objs)?;
-        let q = &self.start(q);
+        let (q, escape) = self.escape(&world, &self.start(q), self.params.open_hand, None);
         let mut rng = self.next_rng();
         let zero = JointVector::zeros();
-        let plan = Self::outcome(crate::planning::plan_to_joints(&world, q, &zero, None, &self.params, &mut rng))?;
-        Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
+        let plan = Self::outcome(crate::planning::plan_to_joints(&world, &q, &zero, None, &self.params, &mut rng))?;
+        Ok(Self::motion_after(escape, plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
     }
 }
 
@@ -589,6 +739,101 @@ mod tests {
             base_centre: p - Vec3::new(0.0, 0.0, 0.06),
             yaw: 0.0,
         }
+    }
+
+    #[test]
+    fn a_start_within_the_margin_of_an_object_escapes_straight_out_of_it() {
+        let m = motion();
+        let q = JointVector::from_column_slice(&[0.0, -0.3, 0.0, -0.9, 0.0, -0.6, 0.0]);
+        let hand = m.params.open_hand;
+        let tcp = fk(&m.arm, &q).translation.vector;
+        let cfg = |margin: f64| crate::collision::CheckConfig::new(hand).with_margin(margin);
+        // lower a can toward the hand until it is within the margin but not touching
+        let placed = (0..150).map(|k| 0.30 - 0.002 * k as f64).find_map(|h| {
+            let can = can_at(9, tcp - Vec3::new(0.0, 0.0, h));
+            let world = m.world(&[&can]).expect("world");
+            (world.check(&q, &cfg(m.params.margin)).is_some() && world.check(&q, &cfg(0.0)).is_none()).then_some(world)
+        });
+        let world = placed.expect("a placement within the margin");
+        let (end, escape) = m.escape(&world, &q, hand, None);
+        let escape = escape.expect("an escape");
+        assert!((escape.sample(0.0).q - q).norm() < 1e-9);
+        assert!((escape.sample(escape.duration()).q - end).norm() < 1e-9);
+        assert_eq!(world.check(&end, &cfg(m.params.margin)), None, "the end keeps the margin");
+        let path = crate::control::sampled(&Timed(escape), 0.01);
+        assert!(path.iter().all(|q| world.check(q, &cfg(0.0)).is_none()), "touches nothing on the way");
+        // a start that keeps the margin is left as it is
+        let clear = m.world(&[]).expect("world");
+        let (same, none) = m.escape(&clear, &q, hand, None);
+        assert!(none.is_none() && same == q);
+    }
+
+    #[test]
+    fn a_chain_plays_its_parts_one_after_the_other() {
+        let m = motion();
+        let world = m.world(&[]).expect("world");
+        let q = JointVector::from_column_slice(&[0.0, -0.3, 0.0, -0.9, 0.0, -0.6, 0.0]);
+        let step = JointVector::from_column_slice(&[0.1, 0.05, 0.0, 0.05, 0.0, 0.05, 0.1]);
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+        let mut go = |from: &JointVector, to: &JointVector| match crate::planning::plan_to_joints(
+            &world, from, to, None, &m.params, &mut rng,
+        ) {
+            crate::planning::PlanOutcome::Found(p) => p.trajectory,
+            crate::planning::PlanOutcome::Unreachable(u) => panic!("plan: {u:?}"),
+        };
+        let a = go(&q, &(q + step));
+        let mid = a.sample(a.duration()).q;
+        let b = go(&mid, &(q + step * 2.0));
+        let (da, db) = (a.duration(), b.duration());
+        let (end, half_b) = (b.sample(db).q, b.sample(db / 2.0).q);
+        let chain = Chain(vec![Timed(a), Timed(b)]);
+        assert!((chain.duration() - (da + db)).abs() < 1e-12);
+        assert!((chain.sample(0.0).0 - q).norm() < 1e-9);
+        assert!((chain.sample(da).0 - mid).norm() < 1e-9);
+        assert!((chain.sample(da + db / 2.0).0 - half_b).norm() < 1e-9);
+        assert!((chain.sample(da + db + 1.0).0 - end).norm() < 1e-9);
+    }
+
+    #[test]
+    fn a_cylinder_is_grasped_from_turned_sides_a_box_from_its_face_only() {
+        // a can at -y of the base: its face (+x) turns toward the base (+y) first
+        let can = can_at(1, Vec3::new(-0.6, -0.3, 0.59));
+        let az = grasp_azimuths(&can);
+        assert_eq!(az.len(), 5);
+        assert_eq!(az[0], 0.0);
+        let first = grasp_goal(&can, 0.0, az[1]);
+        assert!(first.grasp_point.y > -0.3 + 0.01, "turned toward the base: {:?}", first.grasp_point);
+        for &a in &az {
+            let g = grasp_goal(&can, 0.0, a);
+            // on the can's side at its radius, approaching its axis horizontally
+            let c = Vec3::new(-0.6, -0.3, 0.59);
+            assert!(((g.grasp_point - c).xy().norm() - 0.04).abs() < 1e-12);
+            assert!((g.feature_point - c).norm() < 1e-12 && g.approach.z.abs() < 1e-12);
+        }
+        let mut box_ = can.clone();
+        box_.shape = crate::sim::ObjectShape::Box { size: [0.16, 0.06, 0.12] };
+        assert_eq!(grasp_azimuths(&box_), vec![0.0]);
+        assert_eq!(grasp_goal(&box_, 0.0, 0.5).grasp_point, box_.grasp_point);
+    }
+
+    #[test]
+    fn the_lift_clears_the_neighbours_beside_the_carried_object_only() {
+        let carried = can_at(1, Vec3::new(-0.6, 0.0, 0.59)); // base at 0.53, 0.12 tall
+        let mut tall = can_at(2, Vec3::new(-0.6, 0.10, 0.645));
+        tall.shape = crate::sim::ObjectShape::Cylinder { radius: 0.0375, height: 0.23 };
+        tall.base_centre = Vec3::new(-0.6, 0.10, 0.53);
+        // alone, or with the tall can far away: the minimum
+        assert_eq!(lift_height(&carried, &[], 0.10), 0.10);
+        let mut far = tall.clone();
+        far.base_centre = Vec3::new(-0.6, 0.40, 0.53);
+        assert_eq!(lift_height(&carried, &[far], 0.10), 0.10);
+        // beside it: the base 3 cm above the tall can's top
+        assert!((lift_height(&carried, &[tall.clone()], 0.10) - 0.26).abs() < 1e-12);
+        // never above the cap, and the carried object is not its own neighbour
+        let mut tower = tall.clone();
+        tower.shape = crate::sim::ObjectShape::Cylinder { radius: 0.0375, height: 0.6 };
+        assert_eq!(lift_height(&carried, &[tower], 0.10), MAX_LIFT_M);
+        assert_eq!(lift_height(&carried, std::slice::from_ref(&carried), 0.10), 0.10);
     }
 
     #[test]

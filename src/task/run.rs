@@ -108,8 +108,18 @@ struct Job {
     target: TargetInfo,
     attempts: usize,
     approach: Option<PlannedMotion>,
+    /// The grasp point the current plan ends at (the detector's, or the side of an upright
+    /// cylinder turned about its axis); `None` before a plan.
+    grasp_point: Option<Vec3>,
     /// Times this target was put back in the queue because a neighbour blocked every grasp.
     deferred: usize,
+}
+
+impl Job {
+    /// The grasp point the hand is sent to.
+    fn commanded(&self) -> Vec3 {
+        self.grasp_point.unwrap_or(self.target.grasp_point)
+    }
 }
 
 /// Most times a target blocked by its neighbours waits for the others to be cleared.
@@ -228,7 +238,8 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 let hc = HandConfig { spread: hs.spread, proximal: hs.proximal };
                 let extra: Vec<(LinkShape, Pose)> =
                     carried.as_ref().map(|c| vec![carried_shape_pose(&arm, &sim.arm_q(), c)]).unwrap_or_default();
-                let mask = robot_mask(&arm, &sim.arm_q(), &hc, &perception.calib, &extra, 4.0);
+                let shadow = perception.projector_shadow();
+                let mask = robot_mask(&arm, &sim.arm_q(), &hc, &perception.calib, &extra, 4.0, shadow.as_ref());
                 let noise_before = prof.noise_s;
                 let fresh = perception.observe(&frame, t, &mask, &mut prof);
                 prof.detect_s += t1.elapsed().as_secs_f64() - (prof.noise_s - noise_before);
@@ -275,7 +286,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         }
                     }
                     known.push(target.clone());
-                    queue.push_back(Job { target, attempts, approach: None, deferred: 0 });
+                    queue.push_back(Job { target, attempts, approach: None, grasp_point: None, deferred: 0 });
                 }
             }
             if let Some(every) = opts.gif_every_s
@@ -363,15 +374,12 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                     match *then {
                         Next::Approach => {
                             let job = current.as_mut();
-                            match job.and_then(|j| j.approach.take().map(|a| (j.target.clone(), a))) {
-                                Some((target, a)) => {
+                            match job.and_then(|j| j.approach.take().map(|a| (j.target.clone(), j.commanded(), a))) {
+                                Some((target, grasp_point, a)) => {
                                     let mut e = Event::new(t, TaskState::Approach, Some(target.id), "final approach");
                                     observer.on_milestone(
                                         &sim,
-                                        &Milestone::StartApproach {
-                                            target: target.id,
-                                            grasp_point: target.grasp_point,
-                                        },
+                                        &Milestone::StartApproach { target: target.id, grasp_point },
                                         &mut e,
                                     );
                                     log_event(&mut report, e, opts.verbose);
@@ -391,7 +399,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                     Event::new(t, TaskState::Closing, Some(j.target.id), "at the grasp point; closing");
                                 observer.on_milestone(
                                     &sim,
-                                    &Milestone::AtGraspPoint { target: j.target.id, grasp_point: j.target.grasp_point },
+                                    &Milestone::AtGraspPoint { target: j.target.id, grasp_point: j.commanded() },
                                     &mut e,
                                 );
                                 log_event(&mut report, e, opts.verbose);
@@ -401,7 +409,9 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         }
                         Next::CheckGrasp => {
                             let hs = sim.hand_state();
-                            let ok = hand.holding_object(&hs);
+                            let why_not = hand.why_not_holding(&hs);
+                            let ok = why_not.is_none();
+                            let why_not = why_not.unwrap_or_default();
                             if let Some(job) = current.take() {
                                 if ok {
                                     let e = Event::new(
@@ -467,7 +477,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                             t,
                                             TaskState::Lifting,
                                             Some(job.target.id),
-                                            "grasp failed; will retry from a re-detection",
+                                            format!("grasp failed ({why_not}); will retry from a re-detection"),
                                         );
                                         log_event(&mut report, e, opts.verbose);
                                         failed_grasps.push((job.target.base_centre, job.attempts + 1));
@@ -477,7 +487,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                             t,
                                             TaskState::Lifting,
                                             Some(job.target.id),
-                                            "grasp failed twice; giving up",
+                                            format!("grasp failed twice ({why_not}); giving up"),
                                         );
                                         log_event(&mut report, e, opts.verbose);
                                         report.target_outcomes.push((
@@ -538,7 +548,12 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 if done || t - *since > 3.5 {
                     // lift straight up
                     let t3 = Instant::now();
-                    let lift = motion.plan_lift(&q_now, 0.10, carried.as_ref().or(current.as_ref().map(|j| &j.target)));
+                    let lift = motion.plan_lift(
+                        &q_now,
+                        0.10,
+                        carried.as_ref().or(current.as_ref().map(|j| &j.target)),
+                        &known,
+                    );
                     prof.plan_s += t3.elapsed().as_secs_f64();
                     match lift {
                         Ok(p) => {
@@ -801,14 +816,14 @@ fn start_job(
     let open = hand.params().open_angle;
     hand.preshape(plan.as_ref().ok().and_then(|g| g.preshape).unwrap_or(open));
     match plan {
-        Ok(super::pipeline::GraspMotion { to_pre, approach, preshape }) => {
+        Ok(super::pipeline::GraspMotion { to_pre, approach, preshape, grasp_point }) => {
             let what = match preshape {
                 Some(a) => format!("to the grasp pose, the hand pre-shaped to {a:.2} rad"),
                 None => "to the grasp pose".to_string(),
             };
             let mut e = Event::new(t, TaskState::ToGrasp, Some(job.target.id), what.clone());
             e.planning_ms = Some(to_pre.planning_ms);
-            e.grasp_point = Some([job.target.grasp_point.x, job.target.grasp_point.y, job.target.grasp_point.z]);
+            e.grasp_point = Some([grasp_point.x, grasp_point.y, grasp_point.z]);
             if verbose {
                 println!(
                     "{:8.2} s  to_grasp   target {}  {what}  planning {:.1} ms",
@@ -818,6 +833,7 @@ fn start_job(
             report.events.push(e);
             report.plans.push(executed("grasp", Some(job.target.id), t, to_pre.trajectory.as_ref()));
             job.approach = Some(approach);
+            job.grasp_point = Some(grasp_point);
             let follower = Follower::new(to_pre.trajectory);
             *current = Some(job);
             Phase::Following { follower, then: Next::Approach, state: TaskState::ToGrasp }

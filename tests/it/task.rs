@@ -48,8 +48,15 @@ fn robot_mask_covers_every_robot_pixel() {
         views: 0,
     };
     let hs = sim.hand_state();
-    let mask =
-        robot_mask(&arm, &sim.arm_q(), &HandConfig { spread: hs.spread, proximal: hs.proximal }, &calib, &[], 2.0);
+    let mask = robot_mask(
+        &arm,
+        &sim.arm_q(),
+        &HandConfig { spread: hs.spread, proximal: hs.proximal },
+        &calib,
+        &[],
+        2.0,
+        None,
+    );
     let (mut robot, mut covered, mut world, mut over) = (0, 0, 0, 0);
     for v in 0..240 {
         for u in 0..320 {
