@@ -578,7 +578,26 @@ impl Detector {
         let mut top_dbg = dbg.as_ref().map(|_| vec![false; frame.data.len()]);
         let mut new_tracks = Vec::new();
         let mut new_cache = Vec::new();
-        for c in comps {
+        // eq. 5 per component, and per blob of the mask: a component cut (at a depth jump)
+        // from a blob with a moving part counts as moving too, as the whole blob did before the
+        // cut (a person's hand that pauses above the object it lets go of is not an object)
+        let stable: Vec<Option<f64>> = comps
+            .iter()
+            .map(|c| {
+                let sized = c.pixels.len() >= p.min_area_px && c.pixels.len() <= p.max_area_px;
+                match reference {
+                    Some((_, r)) if sized => Some(stability::unchanged_fraction(frame, r, &c.pixels, &p)),
+                    _ => None,
+                }
+            })
+            .collect();
+        let moving_groups: std::collections::HashSet<usize> = comps
+            .iter()
+            .zip(&stable)
+            .filter(|(_, s)| s.is_some_and(|s| s < p.stable_fraction))
+            .map(|(c, _)| c.group)
+            .collect();
+        for (c, stable) in comps.into_iter().zip(stable) {
             let mut comp = Component {
                 bbox: c.bbox,
                 area_px: c.pixels.len(),
@@ -593,13 +612,13 @@ impl Detector {
                 out.components.push(comp);
                 continue;
             }
-            let Some((_, ref_frame)) = reference else {
+            let Some(stable) = stable else {
                 comp.status = ComponentStatus::NoReference;
                 out.components.push(comp);
                 continue;
             };
-            comp.stable_fraction = stability::unchanged_fraction(frame, ref_frame, &c.pixels, &p);
-            if comp.stable_fraction < p.stable_fraction {
+            comp.stable_fraction = stable;
+            if comp.stable_fraction < p.stable_fraction || moving_groups.contains(&c.group) {
                 comp.status = ComponentStatus::Moving;
                 out.components.push(comp);
                 continue;

@@ -296,10 +296,14 @@ pub struct Blob {
     pub pixels: Vec<u32>,
     /// Bounding box.
     pub bbox: PixelBox,
-    /// Touches the image border.
+    /// Touches the image border, or is cut (at a depth jump) from a blob of the foreground
+    /// mask that does.
     pub touches_border: bool,
-    /// Touches an ignored pixel (4-neighbour).
+    /// Touches an ignored pixel (4-neighbour), or is cut from a blob of the mask that does.
     pub touches_ignored: bool,
+    /// The blob of the foreground mask (8-connected, no depth cut) this component is part of:
+    /// components with the same group touch in the image.
+    pub group: usize,
 }
 
 /// Reusable buffers of the bit-packed segmentation.
@@ -470,6 +474,56 @@ impl Segmenter {
                 }
             }
         }
+        // the mask's own 8-connected blobs, depth jumps or not: a component cut out of a blob
+        // that touches the border or ignored pixels is flagged as that blob is (the hand of a
+        // person whose arm reaches in from outside the view, cut from the arm where the depth
+        // jumps, is still part of something not wholly seen)
+        let mut whole = parent.clone();
+        for v in 0..h {
+            for r in row_start[v] + 1..row_start[v + 1] {
+                if runs[r - 1].2 + 1 == runs[r].1 {
+                    let (ra, rb) = (find(&mut whole, r - 1), find(&mut whole, r));
+                    if ra != rb {
+                        whole[ra.max(rb)] = ra.min(rb);
+                    }
+                }
+            }
+        }
+        for v in 1..h {
+            let (prev, cur) = (row_start[v - 1]..row_start[v], row_start[v]..row_start[v + 1]);
+            let mut k = prev.start;
+            for r in cur {
+                let (_, a0, a1) = runs[r];
+                while k < prev.end && runs[k].2 + 1 < a0 {
+                    k += 1;
+                }
+                let mut q = k;
+                while q < prev.end && runs[q].1 <= a1 + 1 {
+                    let (ra, rb) = (find(&mut whole, r), find(&mut whole, q));
+                    if ra != rb {
+                        whole[ra.max(rb)] = ra.min(rb);
+                    }
+                    q += 1;
+                }
+            }
+        }
+        let mut whole_flags = vec![(false, false); runs.len()];
+        let ign_row = |y: usize, a: usize, b: usize| any_bits(&self.ign[y * words..(y + 1) * words], a, b);
+        let run_flags = |r: usize| {
+            let (v, u0, u1) = runs[r];
+            let border = v == 0 || v + 1 == h || u0 == 0 || u1 + 1 == w;
+            let ignored = (v > 0 && ign_row(v - 1, u0, u1))
+                || (v + 1 < h && ign_row(v + 1, u0, u1))
+                || (u0 > 0 && ign_row(v, u0 - 1, u0 - 1))
+                || (u1 + 1 < w && ign_row(v, u1 + 1, u1 + 1));
+            (border, ignored)
+        };
+        for r in 0..runs.len() {
+            let root = find(&mut whole, r);
+            let (b, i) = run_flags(r);
+            whole_flags[root].0 |= b;
+            whole_flags[root].1 |= i;
+        }
         let mut index_of_root = vec![usize::MAX; runs.len()];
         let mut out: Vec<Blob> = Vec::new();
         for r in 0..runs.len() {
@@ -482,19 +536,16 @@ impl Segmenter {
                     bbox: PixelBox { u_min: u0, v_min: v, u_max: u1, v_max: v },
                     touches_border: false,
                     touches_ignored: false,
+                    group: find(&mut whole, r),
                 });
             }
-            let ign_row = |y: usize, a: usize, b: usize| any_bits(&self.ign[y * words..(y + 1) * words], a, b);
-            let ignored = (v > 0 && ign_row(v - 1, u0, u1))
-                || (v + 1 < h && ign_row(v + 1, u0, u1))
-                || (u0 > 0 && ign_row(v, u0 - 1, u0 - 1))
-                || (u1 + 1 < w && ign_row(v, u1 + 1, u1 + 1));
+            let (border, ignored) = whole_flags[find(&mut whole, r)];
             let blob = &mut out[index_of_root[root]];
             blob.pixels.extend((u0..=u1).map(|u| (v * w + u) as u32));
             blob.bbox.u_min = blob.bbox.u_min.min(u0);
             blob.bbox.u_max = blob.bbox.u_max.max(u1);
             blob.bbox.v_max = v;
-            blob.touches_border |= v == 0 || v + 1 == h || u0 == 0 || u1 + 1 == w;
+            blob.touches_border |= border;
             blob.touches_ignored |= ignored;
         }
         out
@@ -682,8 +733,29 @@ mod tests {
             got.sort();
             naive.sort();
             assert_eq!(got, naive, "{w}x{h} levels {levels}");
+            // the flags are those of the mask's blob (no depth cut) a component is part of
+            let mut whole = vec![usize::MAX; w * h];
+            let mut whole_ign: Vec<bool> = Vec::new();
+            for s in 0..w * h {
+                if !mask[s] || whole[s] != usize::MAX {
+                    continue;
+                }
+                let id = whole_ign.len();
+                let (mut stack, mut touches) = (vec![s], false);
+                whole[s] = id;
+                while let Some(i) = stack.pop() {
+                    touches |= neighbours4(i, w, h).any(|j| ign[j]);
+                    for j in neighbours8(i, w, h) {
+                        if mask[j] && whole[j] == usize::MAX {
+                            whole[j] = id;
+                            stack.push(j);
+                        }
+                    }
+                }
+                whole_ign.push(touches);
+            }
             for b in &blobs {
-                let touches = b.pixels.iter().any(|&k| neighbours4(k as usize, w, h).any(|j| ign[j]));
+                let touches = whole_ign[whole[b.pixels[0] as usize]];
                 assert_eq!(b.touches_ignored, touches);
                 let (us, vs): (Vec<usize>, Vec<usize>) =
                     b.pixels.iter().map(|&k| (k as usize % w, k as usize / w)).unzip();
