@@ -439,7 +439,13 @@ impl Segmenter {
             }
         }
         row_start[h] = runs.len();
+        // `parent`: the components (no pixel pair across a depth jump); `whole`: the mask's own
+        // 8-connected blobs, depth jumps or not. A component cut out of a blob that touches the
+        // border or ignored pixels is flagged as that blob is (the hand of a person whose arm
+        // reaches in from outside the view, cut from the arm where the depth jumps, is still
+        // part of something not wholly seen)
         let mut parent: Vec<usize> = (0..runs.len()).collect();
+        let mut whole = parent.clone();
         fn find(p: &mut [usize], mut i: usize) -> usize {
             while p[i] != i {
                 p[i] = p[p[i]];
@@ -447,8 +453,23 @@ impl Segmenter {
             }
             i
         }
+        fn union(p: &mut [usize], a: usize, b: usize) {
+            let (ra, rb) = (find(p, a), find(p, b));
+            if ra != rb {
+                p[ra.max(rb)] = ra.min(rb);
+            }
+        }
+        // runs of one row cut at a jump
+        for v in 0..h {
+            for r in row_start[v] + 1..row_start[v + 1] {
+                if runs[r - 1].2 + 1 == runs[r].1 {
+                    union(&mut whole, r - 1, r);
+                }
+            }
+        }
         for v in 1..h {
             let (prev, cur) = (row_start[v - 1]..row_start[v], row_start[v]..row_start[v + 1]);
+            let (z, za) = (&depth[v * w..(v + 1) * w], &depth[(v - 1) * w..v * w]);
             let mut k = prev.start;
             for r in cur {
                 let (_, a0, a1) = runs[r];
@@ -459,49 +480,13 @@ impl Segmenter {
                 let mut q = k;
                 while q < prev.end && runs[q].1 <= a1 + 1 {
                     let (_, b0, b1) = runs[q];
+                    union(&mut whole, r, q);
                     // some pixel of this run and an 8-neighbour of it in the run above that
                     // do not jump in depth
-                    let (z, za) = (&depth[v * w..(v + 1) * w], &depth[(v - 1) * w..v * w]);
                     let joined = (a0.max(b0.saturating_sub(1))..=a1.min(b1 + 1))
                         .any(|x| (x.saturating_sub(1).max(b0)..=(x + 1).min(b1)).any(|y| (z[x] - za[y]).abs() <= jump));
                     if joined {
-                        let (ra, rb) = (find(&mut parent, r), find(&mut parent, q));
-                        if ra != rb {
-                            parent[ra.max(rb)] = ra.min(rb);
-                        }
-                    }
-                    q += 1;
-                }
-            }
-        }
-        // the mask's own 8-connected blobs, depth jumps or not: a component cut out of a blob
-        // that touches the border or ignored pixels is flagged as that blob is (the hand of a
-        // person whose arm reaches in from outside the view, cut from the arm where the depth
-        // jumps, is still part of something not wholly seen)
-        let mut whole = parent.clone();
-        for v in 0..h {
-            for r in row_start[v] + 1..row_start[v + 1] {
-                if runs[r - 1].2 + 1 == runs[r].1 {
-                    let (ra, rb) = (find(&mut whole, r - 1), find(&mut whole, r));
-                    if ra != rb {
-                        whole[ra.max(rb)] = ra.min(rb);
-                    }
-                }
-            }
-        }
-        for v in 1..h {
-            let (prev, cur) = (row_start[v - 1]..row_start[v], row_start[v]..row_start[v + 1]);
-            let mut k = prev.start;
-            for r in cur {
-                let (_, a0, a1) = runs[r];
-                while k < prev.end && runs[k].2 + 1 < a0 {
-                    k += 1;
-                }
-                let mut q = k;
-                while q < prev.end && runs[q].1 <= a1 + 1 {
-                    let (ra, rb) = (find(&mut whole, r), find(&mut whole, q));
-                    if ra != rb {
-                        whole[ra.max(rb)] = ra.min(rb);
+                        union(&mut parent, r, q);
                     }
                     q += 1;
                 }

@@ -1221,26 +1221,7 @@ pub fn plan_lift(
     let t = fk(world.arm(), start);
     let goal = Pose::from_parts(nalgebra::Translation3::from(t.translation.vector + Vec3::z() * dz), t.rotation);
     match cartesian_segment(world, p, start, &goal, &cfg) {
-        Ok(seg) => {
-            let checks = Checks { tree: cfg, zone: None };
-            let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
-            let mut q = vec![*start];
-            q.extend(seg);
-            finish(
-                world,
-                p,
-                Planner::Workspace,
-                (q, cfg),
-                Vec::new(),
-                &checks,
-                (Vec::new(), cfg),
-                goal,
-                t0,
-                0,
-                1,
-                &mut rng,
-            )
-        }
+        Ok(seg) => finish_straight(world, p, start, seg, cfg, goal, t0),
         Err((k, c)) => {
             let reason =
                 if k == ExtendFailure::Collision { UnreachableReason::Collision } else { UnreachableReason::Ik };
@@ -1248,6 +1229,24 @@ pub fn plan_lift(
             no_plan(reason, format!("the straight lift fails{c}"), t0, &none, 1)
         }
     }
+}
+
+/// The plan of one straight Cartesian segment `seg` from `start` (no tree), checked with `cfg`:
+/// the lift and the escape.
+fn finish_straight(
+    world: &CollisionWorld,
+    p: &PlanParams,
+    start: &JointVector,
+    seg: Vec<JointVector>,
+    cfg: CheckConfig,
+    goal: Pose,
+    t0: Instant,
+) -> PlanOutcome {
+    let checks = Checks { tree: cfg, zone: None };
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+    let mut q = vec![*start];
+    q.extend(seg);
+    finish(world, p, Planner::Workspace, (q, cfg), Vec::new(), &checks, (Vec::new(), cfg), goal, t0, 0, 1, &mut rng)
 }
 
 /// Lengths of the straight escapes [`plan_escape`] tries, m, with their directions: up, back
@@ -1299,24 +1298,7 @@ pub fn plan_escape(
                     last = Some(c);
                     continue;
                 }
-                let checks = Checks { tree: tight, zone: None };
-                let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
-                let mut q = vec![*start];
-                q.extend(seg);
-                return finish(
-                    world,
-                    p,
-                    Planner::Workspace,
-                    (q, tight),
-                    Vec::new(),
-                    &checks,
-                    (Vec::new(), tight),
-                    goal,
-                    t0,
-                    0,
-                    1,
-                    &mut rng,
-                );
+                return finish_straight(world, p, start, seg, tight, goal, t0);
             }
             Err((_, c)) => last = c.or(last),
         }
