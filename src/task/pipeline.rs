@@ -4,8 +4,8 @@
 
 use crate::camera::{CameraCalibration, DepthImage};
 use crate::control::JointTrajectory;
-use crate::kinematics::ArmModel;
-use crate::math::{JointVector, Vec3};
+use crate::kinematics::{ArmModel, LinkShape};
+use crate::math::{JointVector, Pose, Vec3};
 use crate::task::mask::PixelMask;
 
 /// An object the detector reports.
@@ -58,6 +58,16 @@ pub struct GraspMotion {
     /// The grasp point the plan ends at, base frame, m: the detector's, or the same side of an
     /// upright cylinder turned about its axis.
     pub grasp_point: Vec3,
+}
+
+/// What one frame showed the task (see [`Perception::observe`]).
+#[derive(Debug, Clone, Default)]
+pub struct Observation {
+    /// Targets that just became stable, seen whole: each is reported once.
+    pub fresh: Vec<TargetInfo>,
+    /// Stable objects seen only in part (the arm or the border cuts them), not yet reported:
+    /// their fit is an estimate, good enough to keep a path clear of them, not to grasp them.
+    pub hidden: Vec<TargetInfo>,
 }
 
 /// Kinect noise + detector.
@@ -128,27 +138,33 @@ impl Perception {
         Ok(())
     }
 
-    /// One frame at time `t` with the robot's pixels ignored: returns the targets that just
-    /// became stable (each track once, until [`Self::forget`]).
+    /// One frame at time `t` with the robot's pixels ignored: the targets that just became
+    /// stable (each track once, until [`Self::forget`]), and the stable objects seen only in
+    /// part (touching the robot's pixels or the image border) that have not been reported.
     pub fn observe(
         &mut self,
         frame: &DepthImage,
         t: f64,
         ignore: &PixelMask,
         prof: &mut crate::task::StageProfile,
-    ) -> Vec<TargetInfo> {
+    ) -> Observation {
         let noisy = self.read(frame, prof);
-        let Some(det) = self.detector.as_mut() else { return Vec::new() };
+        let mut out = Observation::default();
+        let Some(det) = self.detector.as_mut() else { return out };
         let mask = crate::perception::Mask { width: ignore.width, height: ignore.height, data: ignore.data.clone() };
         self.moving = false;
-        let Ok(d) = det.process(&noisy, t, Some(&mask)) else { return Vec::new() };
+        let Ok(d) = det.process(&noisy, t, Some(&mask)) else { return out };
         self.moving = d.components.iter().any(|c| c.status == crate::perception::ComponentStatus::Moving);
-        let mut out = Vec::new();
         for tg in d.targets {
-            if tg.occluded || !self.reported.insert(tg.track_id) {
+            if self.reported.contains(&tg.track_id) {
                 continue;
             }
-            out.push(target_info(&tg));
+            if tg.occluded {
+                out.hidden.push(target_info(&tg));
+            } else {
+                self.reported.insert(tg.track_id);
+                out.fresh.push(target_info(&tg));
+            }
         }
         out
     }
@@ -549,7 +565,9 @@ impl Motion {
                     // the fingers keep the approach margin from it up to the grasp pose
                     Ok(p)
                         if k > 0
-                            && self.path_meets(&approach_path(&p), hand, target, params.approach_margin).is_some() =>
+                            && self
+                                .path_meets(&approach_path(&p), hand, target, None, params.approach_margin)
+                                .is_some() =>
                     {
                         false
                     }
@@ -586,6 +604,16 @@ impl Motion {
             preshape,
             grasp_point,
         })
+    }
+
+    /// The shape of `carried` (as the detector estimated it) and its pose in the base frame with
+    /// the arm at `q`, held as planned at its grasp: the grasp's tcp pose carries it along.
+    /// `None` when no grasp of it was planned.
+    pub fn carried_shape(&self, q: &JointVector, carried: &TargetInfo) -> Option<(LinkShape, Pose)> {
+        let h = self.held.filter(|h| h.id == carried.id)?;
+        let o = as_obstacle(carried);
+        let pose = crate::kinematics::fk(&self.arm, q) * h.tcp_at_grasp.inverse() * o.pose;
+        Some((LinkShape { origin: Pose::identity(), kind: o.kind }, pose))
     }
 
     /// The [`crate::collision::Carried`] of `carried` in `world`, held as planned at the grasp.
@@ -675,25 +703,30 @@ impl Motion {
         })
     }
 
-    /// Where a joint path (`path`, in order, the hand posed by `hand`) comes within `margin`
-    /// (m) of `object`, checked against that object alone: the first such pair, or `None` when
-    /// the path keeps clear of it. Used for an object seen after the path was planned, and for
-    /// the target along the final approach of a pre-shaped hand.
+    /// Where a joint path (`path`, in order, the hand posed by `hand`, carrying `carried` when
+    /// given) comes within `margin` (m) of `object`, checked against that object alone: the
+    /// first such pair, or `None` when the path keeps clear of it. Used for an object seen after
+    /// the path was planned, and for the target along the final approach of a pre-shaped hand.
     pub fn path_meets(
         &self,
         path: &[JointVector],
         hand: crate::kinematics::HandConfig,
         object: &TargetInfo,
+        carried: Option<&TargetInfo>,
         margin: f64,
     ) -> Option<String> {
         let name = obstacle_name(object.id);
+        let mut obstacles = vec![as_obstacle(object)];
+        obstacles.extend(carried.map(as_obstacle));
         // what cannot be checked counts as met
-        let world = match crate::collision::CollisionWorld::new(&self.arm, &[as_obstacle(object)]) {
+        let world = match crate::collision::CollisionWorld::new(&self.arm, &obstacles) {
             Ok(w) => w,
             Err(e) => return Some(format!("cannot check against {name}: {e}")),
         };
-        let cfg = crate::collision::CheckConfig::new(hand).with_margin(margin);
-        // the world holds the object alone: a pair with anything else is a self pair
+        let mut cfg = crate::collision::CheckConfig::new(hand).with_margin(margin);
+        cfg.carried = self.carried_in(&world, carried);
+        // the world holds the object (and the carried one) alone: a pair with anything else is
+        // a self pair
         let hit = |c: crate::collision::Collision| {
             (*c.b == *name || !c.distance.is_finite() || &*c.b == "non-finite motion").then(|| c.to_string())
         };
@@ -845,13 +878,13 @@ mod tests {
         let hand = HandConfig { spread: 0.0, proximal: [0.3; 3] };
         // an object where the tcp passes half way
         let mid = fk(&m.arm, &path[10]).translation.vector;
-        let hit = m.path_meets(&path, hand, &can_at(7, mid), 0.01).expect("the path runs through it");
+        let hit = m.path_meets(&path, hand, &can_at(7, mid), None, 0.01).expect("the path runs through it");
         assert!(hit.contains("object_7"), "{hit}");
         // the same object 0.25 m above every tcp position of the path
         let above =
             Vec3::new(mid.x, mid.y, path.iter().map(|q| fk(&m.arm, q).translation.z).fold(0.0, f64::max) + 0.25);
-        assert_eq!(m.path_meets(&path, hand, &can_at(8, above), 0.01), None);
+        assert_eq!(m.path_meets(&path, hand, &can_at(8, above), None, 0.01), None);
         // and a path that stops short of it, in the same world
-        assert_eq!(m.path_meets(&path[..3], hand, &can_at(7, mid), 0.01), None);
+        assert_eq!(m.path_meets(&path[..3], hand, &can_at(7, mid), None, 0.01), None);
     }
 }

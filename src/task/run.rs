@@ -181,21 +181,10 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
     // the motion under way meets an object placed after it was planned: stop, then plan again
     let mut replan = false;
     let mut holding = false;
-    let log_event = |report: &mut RunReport, e: Event, verbose: bool| {
-        if verbose {
-            println!(
-                "{:8.2} s  {:<10} {:<8} {}{}{}{}",
-                e.t,
-                format!("{:?}", e.state).to_lowercase(),
-                e.target.map(|t| format!("target {t}")).unwrap_or_default(),
-                e.what,
-                e.detection_error_m.map(|d| format!("  detection error {:.1} mm", d * 1e3)).unwrap_or_default(),
-                e.planning_ms.map(|d| format!("  planning {:.1} ms", d)).unwrap_or_default(),
-                e.tcp_error_m.map(|d| format!("  tcp error {:.1} mm", d * 1e3)).unwrap_or_default(),
-            );
-        }
-        report.events.push(e);
-    };
+    // ids in `known` whose estimate comes from a partial view (see `Observation::hidden`), and
+    // the partly seen tracks already checked against the motion under way
+    let mut partial: Vec<usize> = Vec::new();
+    let mut checked_partial: std::collections::BTreeSet<usize> = Default::default();
 
     loop {
         let t = sim.time();
@@ -236,18 +225,19 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 let t1 = Instant::now();
                 let hs = sim.hand_state();
                 let hc = HandConfig { spread: hs.spread, proximal: hs.proximal };
+                let q_cam = sim.arm_q();
                 let extra: Vec<(LinkShape, Pose)> =
-                    carried.as_ref().map(|c| vec![carried_shape_pose(&arm, &sim.arm_q(), c)]).unwrap_or_default();
+                    carried.as_ref().and_then(|c| motion.carried_shape(&q_cam, c)).into_iter().collect();
                 let shadow = perception.projector_shadow();
                 let mask = robot_mask(&arm, &sim.arm_q(), &hc, &perception.calib, &extra, 4.0, shadow.as_ref());
                 let noise_before = prof.noise_s;
-                let fresh = perception.observe(&frame, t, &mask, &mut prof);
+                let seen = perception.observe(&frame, t, &mask, &mut prof);
                 prof.detect_s += t1.elapsed().as_secs_f64() - (prof.noise_s - noise_before);
                 if perception.scene_moving() {
                     last_moving_t = t;
                 }
-                for target in fresh {
-                    let near = |p: &Vec3| (p.xy() - target.base_centre.xy()).norm() < 0.06;
+                for target in seen.fresh {
+                    let near = |p: &Vec3| (p.xy() - target.base_centre.xy()).norm() < NEAR_M;
                     if given_up.iter().any(near) {
                         continue; // the object of a twice-failed grasp: left where it is
                     }
@@ -267,26 +257,64 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                     log_event(&mut report, e, opts.verbose);
                     // a reach under way was planned without this object: does the rest of it
                     // (and the final approach after it) keep clear?
-                    if let Phase::Following { follower, state: TaskState::ToGrasp | TaskState::Approach, .. } = &phase
-                        && !replan
-                    {
-                        let mut path = follower.remaining(RECHECK_DT_S);
-                        if let Some(a) = current.as_ref().and_then(|j| j.approach.as_ref()) {
-                            path.extend(crate::control::sampled(a.trajectory.as_ref(), RECHECK_DT_S));
-                        }
-                        if let Some(why) = motion.path_meets(&path, hc, &target, crate::collision::DEFAULT_MARGIN) {
-                            let e = Event::new(
-                                t,
-                                state_of(&phase),
-                                current.as_ref().map(|j| j.target.id),
-                                format!("the path ahead meets target {} ({why}); stopping to plan again", target.id),
-                            );
-                            log_event(&mut report, e, opts.verbose);
-                            replan = true;
-                        }
+                    if !replan && let Some(why) = path_ahead_meets(&phase, &current, &motion, hc, &target, &carried) {
+                        let e = Event::new(
+                            t,
+                            state_of(&phase),
+                            current.as_ref().map(|j| j.target.id),
+                            format!("the path ahead meets target {} ({why}); stopping to plan again", target.id),
+                        );
+                        log_event(&mut report, e, opts.verbose);
+                        replan = true;
                     }
+                    // seen whole now: it replaces the estimate from a partial view
+                    known.retain(|k| !(k.id == target.id || (partial.contains(&k.id) && near(&k.base_centre))));
                     known.push(target.clone());
                     queue.push_back(Job { target, attempts, approach: None, grasp_point: None, deferred: 0 });
+                }
+                // an object the arm hides in part (set down beside the path while the arm was
+                // over it) is not reported until seen whole; meanwhile its estimate from the
+                // part in view keeps the motion under way clear of it
+                for object in seen.hidden {
+                    let near = |p: &Vec3| (p.xy() - object.base_centre.xy()).norm() < NEAR_M;
+                    // pixels of the carried object the mask missed (it shifted in the grip)
+                    // are not an object on the table: a top as high as its top, beside it
+                    let in_hand = extra.iter().any(|(shape, pose)| {
+                        let (r, half_h) = match shape.kind {
+                            ShapeKind::Cylinder { radius, half_length } => (radius, half_length),
+                            ShapeKind::Box { half } => (half[0].hypot(half[1]), half[2]),
+                            _ => (0.0, 0.0),
+                        };
+                        let top = pose.translation.vector.z + half_h;
+                        let object_top = object.base_centre.z + object.shape.height();
+                        (pose.translation.vector.xy() - object.base_centre.xy()).norm() < r + NEAR_M
+                            && (top - object_top).abs() < 0.03
+                    });
+                    let accounted = in_hand
+                        || known.iter().any(|k| near(&k.base_centre))
+                        || handled.iter().any(|(p, _)| near(p))
+                        || given_up.iter().any(near);
+                    if replan || accounted || checked_partial.contains(&object.id) {
+                        continue;
+                    }
+                    if let Some(why) = path_ahead_meets(&phase, &current, &motion, hc, &object, &carried) {
+                        checked_partial.insert(object.id);
+                        let e = Event::new(
+                            t,
+                            state_of(&phase),
+                            current.as_ref().map(|j| j.target.id),
+                            format!(
+                                "the path ahead meets an object seen in part (track {}: {why}); stopping to plan again",
+                                object.id
+                            ),
+                        );
+                        log_event(&mut report, e, opts.verbose);
+                        replan = true;
+                        partial.push(object.id);
+                        known.push(object);
+                    } else if matches!(phase, Phase::Following { .. }) {
+                        checked_partial.insert(object.id);
+                    }
                 }
             }
             if let Some(every) = opts.gif_every_s
@@ -332,7 +360,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
             Phase::Following { follower, then, state } => {
                 // a person reaching in, or anything else moving in view: the reach waits for
                 // the scene to be still (a monitored stop), for at most MAX_HOLD_S
-                if matches!(*state, TaskState::ToGrasp | TaskState::Approach | TaskState::ToZero) {
+                if matches!(*state, TaskState::ToGrasp | TaskState::Approach | TaskState::ToThrow | TaskState::ToZero) {
                     let moving = t - last_moving_t < QUIET_S;
                     let capped = follower.paused_s() >= MAX_HOLD_S;
                     let hold = replan || (moving && !capped);
@@ -363,11 +391,42 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 if replan && (follower.is_stopped() || follower_done(follower, &sim)) {
                     replan = false;
                     holding = false;
-                    if let Some(mut job) = current.take() {
-                        job.approach = None;
-                        queue.push_front(job);
+                    match (*state, current.take()) {
+                        // carrying: the throw is planned again from here
+                        (TaskState::ToThrow, Some(job)) => {
+                            new_phase = Some(start_throw(
+                                job,
+                                &q_now,
+                                t,
+                                &mut motion,
+                                &mut hand,
+                                &sim.hand_state(),
+                                &known,
+                                &mut current,
+                                &mut carried,
+                                &mut report,
+                                &mut prof,
+                                opts.verbose,
+                            ));
+                        }
+                        // on the way home with nothing waiting: home again, on a new path
+                        (TaskState::ToZero, None) if queue.is_empty() => {
+                            match start_zero(&q_now, t, &mut motion, &known, &mut report, &mut prof, opts.verbose) {
+                                Ok(p) => new_phase = Some(p),
+                                Err(why) => {
+                                    report.aborted = Some((FailureStage::Planning, why));
+                                    break;
+                                }
+                            }
+                        }
+                        (_, job) => {
+                            if let Some(mut job) = job {
+                                job.approach = None;
+                                queue.push_front(job);
+                            }
+                            new_phase = Some(Phase::Idle);
+                        }
                     }
-                    new_phase = Some(Phase::Idle);
                 } else if follower_done(follower, &sim) {
                     holding = false;
                     tracking_max = tracking_max.max(follower.stats().max_error_rad);
@@ -422,52 +481,20 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                     );
                                     log_event(&mut report, e, opts.verbose);
                                     carried = Some(job.target.clone());
-                                    let throw = Vec3::new(THROW_POINT[0], THROW_POINT[1], THROW_POINT[2]);
-                                    let others: Vec<TargetInfo> =
-                                        known.iter().filter(|k| k.id != job.target.id).cloned().collect();
-                                    let t3 = Instant::now();
-                                    let plan = motion.plan_throw(&q_now, &job.target, &others, &throw);
-                                    prof.plan_s += t3.elapsed().as_secs_f64();
-                                    match plan {
-                                        Ok(p) => {
-                                            let mut e = Event::new(
-                                                t,
-                                                TaskState::ToThrow,
-                                                Some(job.target.id),
-                                                "to the throw point",
-                                            );
-                                            e.planning_ms = Some(p.planning_ms);
-                                            log_event(&mut report, e, opts.verbose);
-                                            report.plans.push(executed(
-                                                "throw",
-                                                Some(job.target.id),
-                                                t,
-                                                p.trajectory.as_ref(),
-                                            ));
-                                            new_phase = Some(Phase::Following {
-                                                follower: Follower::new(p.trajectory),
-                                                then: Next::Release,
-                                                state: TaskState::ToThrow,
-                                            });
-                                            current = Some(job);
-                                        }
-                                        Err(f) => {
-                                            let reason = failure_text(&f);
-                                            let e = Event::new(
-                                                t,
-                                                TaskState::Lifting,
-                                                Some(job.target.id),
-                                                format!("no throw path: {reason}; putting it down"),
-                                            );
-                                            log_event(&mut report, e, opts.verbose);
-                                            report
-                                                .target_outcomes
-                                                .push((job.target.id, Some((FailureStage::Planning, reason))));
-                                            hand.open(&hs);
-                                            carried = None;
-                                            new_phase = Some(Phase::Releasing { since: t });
-                                        }
-                                    }
+                                    new_phase = Some(start_throw(
+                                        job,
+                                        &q_now,
+                                        t,
+                                        &mut motion,
+                                        &mut hand,
+                                        &hs,
+                                        &known,
+                                        &mut current,
+                                        &mut carried,
+                                        &mut report,
+                                        &mut prof,
+                                        opts.verbose,
+                                    ));
                                 } else {
                                     hand.open(&hs);
                                     perception.forget(job.target.id);
@@ -571,6 +598,13 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         Err(f) => {
                             let reason = failure_text(&f);
                             if let Some(j) = current.take() {
+                                let e = Event::new(
+                                    t,
+                                    TaskState::Lifting,
+                                    Some(j.target.id),
+                                    format!("no lift path: {reason}; letting go"),
+                                );
+                                log_event(&mut report, e, opts.verbose);
                                 report.target_outcomes.push((
                                     j.target.id,
                                     Some((FailureStage::Planning, format!("no lift path: {reason}"))),
@@ -600,27 +634,10 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                             opts.verbose,
                         ));
                     } else {
-                        let t3 = Instant::now();
-                        let plan = motion.plan_zero(&q_now, &known);
-                        prof.plan_s += t3.elapsed().as_secs_f64();
-                        match plan {
-                            Ok(p) => {
-                                let mut e =
-                                    Event::new(t, TaskState::ToZero, None, "nothing left; back to the zero pose");
-                                e.planning_ms = Some(p.planning_ms);
-                                log_event(&mut report, e, opts.verbose);
-                                report.plans.push(executed("zero", None, t, p.trajectory.as_ref()));
-                                new_phase = Some(Phase::Following {
-                                    follower: Follower::new(p.trajectory),
-                                    then: Next::Idle,
-                                    state: TaskState::ToZero,
-                                });
-                            }
-                            Err(f) => {
-                                report.aborted = Some((
-                                    FailureStage::Planning,
-                                    format!("no path back to the zero pose: {}", failure_text(&f)),
-                                ));
+                        match start_zero(&q_now, t, &mut motion, &known, &mut report, &mut prof, opts.verbose) {
+                            Ok(p) => new_phase = Some(p),
+                            Err(why) => {
+                                report.aborted = Some((FailureStage::Planning, why));
                                 break;
                             }
                         }
@@ -716,6 +733,34 @@ fn sim_step(
     r
 }
 
+/// Two estimates of objects' base centres closer than this (m) are of the same object.
+const NEAR_M: f64 = 0.06;
+
+/// Where the motion under way in `phase` (a reach with the final approach after it, a throw
+/// carrying `carried`, the way home) comes within the margin of `object`, seen after it was
+/// planned; `None` when it keeps clear, or nothing is under way.
+fn path_ahead_meets(
+    phase: &Phase,
+    current: &Option<Job>,
+    motion: &Motion,
+    hand: HandConfig,
+    object: &TargetInfo,
+    carried: &Option<TargetInfo>,
+) -> Option<String> {
+    let Phase::Following { follower, state, .. } = phase else { return None };
+    if !matches!(state, TaskState::ToGrasp | TaskState::Approach | TaskState::ToThrow | TaskState::ToZero) {
+        return None;
+    }
+    let mut path = follower.remaining(RECHECK_DT_S);
+    if *state == TaskState::ToGrasp
+        && let Some(a) = current.as_ref().and_then(|j| j.approach.as_ref())
+    {
+        path.extend(crate::control::sampled(a.trajectory.as_ref(), RECHECK_DT_S));
+    }
+    let carried = if *state == TaskState::ToThrow { carried.as_ref() } else { None };
+    motion.path_meets(&path, hand, object, carried, crate::collision::DEFAULT_MARGIN)
+}
+
 /// How long nothing may move in view before a held reach goes on, s.
 const QUIET_S: f64 = 0.3;
 /// Longest one motion holds for motion in view, s (then it goes on: an object rolling on the
@@ -768,30 +813,90 @@ fn executed(kind: &str, target: Option<usize>, t: f64, traj: &dyn crate::control
     ExecutedPlan { kind: kind.into(), target, start: t, samples }
 }
 
-/// The carried object's estimated shape, posed from the tcp: the object's grasped face at the
-/// tcp, its body along the approach (tcp z).
-fn carried_shape_pose(arm: &ArmModel, q: &JointVector, c: &TargetInfo) -> (LinkShape, Pose) {
-    let tcp = fk(arm, q);
-    let (kind, depth) = match c.shape {
-        crate::sim::ObjectShape::Cylinder { radius, height } => {
-            (ShapeKind::Cylinder { radius, half_length: height / 2.0 }, radius)
+/// Records `e` in the report, and prints it when `verbose`.
+fn log_event(report: &mut RunReport, e: Event, verbose: bool) {
+    if verbose {
+        println!(
+            "{:8.2} s  {:<10} {:<8} {}{}{}{}",
+            e.t,
+            format!("{:?}", e.state).to_lowercase(),
+            e.target.map(|t| format!("target {t}")).unwrap_or_default(),
+            e.what,
+            e.detection_error_m.map(|d| format!("  detection error {:.1} mm", d * 1e3)).unwrap_or_default(),
+            e.planning_ms.map(|d| format!("  planning {:.1} ms", d)).unwrap_or_default(),
+            e.tcp_error_m.map(|d| format!("  tcp error {:.1} mm", d * 1e3)).unwrap_or_default(),
+        );
+    }
+    report.events.push(e);
+}
+
+/// Plans the throw of `job`'s object, held in the hand, from `q` and starts it. With no path
+/// the hand lets the object go where it is, and the target's outcome is a planning failure.
+#[allow(clippy::too_many_arguments)]
+fn start_throw(
+    job: Job,
+    q: &JointVector,
+    t: f64,
+    motion: &mut Motion,
+    hand: &mut HandController,
+    hs: &crate::sim::HandState,
+    known: &[TargetInfo],
+    current: &mut Option<Job>,
+    carried: &mut Option<TargetInfo>,
+    report: &mut RunReport,
+    prof: &mut StageProfile,
+    verbose: bool,
+) -> Phase {
+    let throw = Vec3::new(THROW_POINT[0], THROW_POINT[1], THROW_POINT[2]);
+    let others: Vec<TargetInfo> = known.iter().filter(|k| k.id != job.target.id).cloned().collect();
+    let t0 = Instant::now();
+    let plan = motion.plan_throw(q, &job.target, &others, &throw);
+    prof.plan_s += t0.elapsed().as_secs_f64();
+    match plan {
+        Ok(p) => {
+            let mut e = Event::new(t, TaskState::ToThrow, Some(job.target.id), "to the throw point");
+            e.planning_ms = Some(p.planning_ms);
+            log_event(report, e, verbose);
+            report.plans.push(executed("throw", Some(job.target.id), t, p.trajectory.as_ref()));
+            *current = Some(job);
+            Phase::Following { follower: Follower::new(p.trajectory), then: Next::Release, state: TaskState::ToThrow }
         }
-        crate::sim::ObjectShape::Box { size } => {
-            let long = size[0].max(size[1]);
-            let short = size[0].min(size[1]);
-            (ShapeKind::Box { half: [size[2] / 2.0, short / 2.0, long / 2.0] }, long / 2.0)
+        Err(f) => {
+            let reason = failure_text(&f);
+            let e = Event::new(
+                t,
+                TaskState::Lifting,
+                Some(job.target.id),
+                format!("no throw path: {reason}; putting it down"),
+            );
+            log_event(report, e, verbose);
+            report.target_outcomes.push((job.target.id, Some((FailureStage::Planning, reason))));
+            hand.open(hs);
+            *carried = None;
+            Phase::Releasing { since: t }
         }
-    };
-    // centre along the approach; the object's vertical axis is the tcp's x axis (vertical) for
-    // boxes; cylinders are posed with their axis vertical in the base frame.
-    let centre = tcp * nalgebra::Point3::new(0.0, 0.0, depth);
-    let pose = match kind {
-        ShapeKind::Cylinder { .. } => {
-            Pose::from_parts(nalgebra::Translation3::from(centre.coords), nalgebra::UnitQuaternion::identity())
-        }
-        _ => Pose::from_parts(nalgebra::Translation3::from(centre.coords), tcp.rotation),
-    };
-    (LinkShape { origin: Pose::identity(), kind }, pose)
+    }
+}
+
+/// Plans the way back to the zero pose from `q` and starts it; the error says why there is none.
+fn start_zero(
+    q: &JointVector,
+    t: f64,
+    motion: &mut Motion,
+    known: &[TargetInfo],
+    report: &mut RunReport,
+    prof: &mut StageProfile,
+    verbose: bool,
+) -> Result<Phase, String> {
+    let t0 = Instant::now();
+    let plan = motion.plan_zero(q, known);
+    prof.plan_s += t0.elapsed().as_secs_f64();
+    let p = plan.map_err(|f| format!("no path back to the zero pose: {}", failure_text(&f)))?;
+    let mut e = Event::new(t, TaskState::ToZero, None, "nothing left; back to the zero pose");
+    e.planning_ms = Some(p.planning_ms);
+    log_event(report, e, verbose);
+    report.plans.push(executed("zero", None, t, p.trajectory.as_ref()));
+    Ok(Phase::Following { follower: Follower::new(p.trajectory), then: Next::Idle, state: TaskState::ToZero })
 }
 
 #[allow(clippy::too_many_arguments)]
