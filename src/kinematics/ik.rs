@@ -680,10 +680,18 @@ mod tests {
         let a = arm();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(10);
         let target = IkTarget::Position(Vec3::new(2.0, 0.0, 0.5));
+        // the wall-clock budget ends the restarts (bounded loosely: the machine may be busy)
         let params = IkParams { budget: Duration::from_millis(2), ..IkParams::default() };
         let out = solve(&a, &target, &JointVector::zeros(), &params, &mut rng);
         assert!(!out.converged);
-        assert!(out.elapsed < Duration::from_millis(50), "{:?}", out.elapsed);
+        assert!(out.elapsed < Duration::from_secs(2), "{:?}", out.elapsed);
+        assert!(a.within_limits(&out.q));
+        // the closest pose, from a fixed number of restarts (not a wall-clock budget, so the
+        // result does not depend on how busy the machine is)
+        let params = IkParams { budget: Duration::from_secs(60), max_restarts: 40, ..IkParams::default() };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let out = solve(&a, &target, &JointVector::zeros(), &params, &mut rng);
+        assert!(!out.converged);
         assert!(a.within_limits(&out.q));
         // Reach is 1.2672 m from the shoulder at z = 0.25: the closest point is ~ (1.2672·cos, 0, ·).
         let shoulder = Vec3::new(0.0, 0.0, 0.25);

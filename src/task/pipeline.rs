@@ -60,16 +60,6 @@ pub struct GraspMotion {
     pub grasp_point: Vec3,
 }
 
-/// What one frame showed the task (see [`Perception::observe`]).
-#[derive(Debug, Clone, Default)]
-pub struct Observation {
-    /// Targets that just became stable, seen whole: each is reported once.
-    pub fresh: Vec<TargetInfo>,
-    /// Stable objects seen only in part (the arm or the border cuts them), not yet reported:
-    /// their fit is an estimate, good enough to keep a path clear of them, not to grasp them.
-    pub hidden: Vec<TargetInfo>,
-}
-
 /// Kinect noise + detector.
 pub struct Perception {
     /// Calibration the detector uses.
@@ -138,33 +128,27 @@ impl Perception {
         Ok(())
     }
 
-    /// One frame at time `t` with the robot's pixels ignored: the targets that just became
-    /// stable (each track once, until [`Self::forget`]), and the stable objects seen only in
-    /// part (touching the robot's pixels or the image border) that have not been reported.
+    /// One frame at time `t` with the robot's pixels ignored: returns the targets that just
+    /// became stable (each track once, until [`Self::forget`]).
     pub fn observe(
         &mut self,
         frame: &DepthImage,
         t: f64,
         ignore: &PixelMask,
         prof: &mut crate::task::StageProfile,
-    ) -> Observation {
+    ) -> Vec<TargetInfo> {
         let noisy = self.read(frame, prof);
-        let mut out = Observation::default();
-        let Some(det) = self.detector.as_mut() else { return out };
+        let Some(det) = self.detector.as_mut() else { return Vec::new() };
         let mask = crate::perception::Mask { width: ignore.width, height: ignore.height, data: ignore.data.clone() };
         self.moving = false;
-        let Ok(d) = det.process(&noisy, t, Some(&mask)) else { return out };
+        let Ok(d) = det.process(&noisy, t, Some(&mask)) else { return Vec::new() };
         self.moving = d.components.iter().any(|c| c.status == crate::perception::ComponentStatus::Moving);
+        let mut out = Vec::new();
         for tg in d.targets {
-            if self.reported.contains(&tg.track_id) {
+            if tg.occluded || !self.reported.insert(tg.track_id) {
                 continue;
             }
-            if tg.occluded {
-                out.hidden.push(target_info(&tg));
-            } else {
-                self.reported.insert(tg.track_id);
-                out.fresh.push(target_info(&tg));
-            }
+            out.push(target_info(&tg));
         }
         out
     }
@@ -282,6 +266,57 @@ const GRASP_TILTS_DEG: [f64; 3] = [0.0, 20.0, 35.0];
 /// A pre-shaped plan is kept only if the fingers keep the planner's approach margin from the
 /// target all along the final approach.
 const GRASP_PRESHAPES_RAD: [f64; 3] = [crate::kinematics::HandConfig::open().proximal[0], 0.8, 1.1];
+
+/// The shortest straight lift a grasp plan must allow to be chosen over another, m (the
+/// lift's last fallback, a quarter of its 10 cm).
+const LIFT_CHECK_M: f64 = 0.025;
+
+/// Finger angle steps of the closing sweep [`closing_meets`] checks, rad.
+const CLOSING_STEP_RAD: f64 = 0.05;
+
+/// How far past the first touch of the target the closing sweep is checked, rad: the other
+/// fingers close on until they touch too.
+const CLOSING_PAST_TOUCH_RAD: f64 = 0.15;
+
+/// Clearance the closing fingers keep from everything but the target, m (the estimates'
+/// errors are a few millimetres).
+const CLOSING_MARGIN_M: f64 = 0.003;
+
+/// Where the fingers, closing together from `from` with the arm at `q`, meet something other
+/// than `target` before they have closed on it ([`CLOSING_PAST_TOUCH_RAD`] past the angle at
+/// which the first finger touches it, as the motors' stall stops them there): the first pair
+/// found, or `None` when the sweep is clear. The hand's closing is not planned (it is the
+/// motors'), so a neighbour beside the target would otherwise be swept by the fingertips.
+fn closing_meets(
+    world: &crate::collision::CollisionWorld,
+    q: &JointVector,
+    from: crate::kinematics::HandConfig,
+    target: crate::collision::ObstacleId,
+) -> Option<String> {
+    // a finger closed past this is a grasp on air (the grasp check's own limit)
+    let closed = crate::control::GraspParams::default().closed_on_air_angle;
+    let mut touched_at: Option<f64> = None;
+    let mut a = from.proximal[0];
+    while a <= closed + 1e-9 {
+        let hand = crate::kinematics::HandConfig { spread: from.spread, proximal: [a; 3] };
+        let mut cfg = crate::collision::CheckConfig::new(hand).with_margin(CLOSING_MARGIN_M);
+        cfg.grasp_target = Some(target);
+        if let Some(c) = world.check(q, &cfg) {
+            return Some(c.to_string());
+        }
+        if touched_at.is_none() {
+            let touch = crate::collision::CheckConfig::new(hand).with_margin(0.0);
+            if world.check(q, &touch).is_some() {
+                touched_at = Some(a);
+            }
+        }
+        if touched_at.is_some_and(|t| a >= t + CLOSING_PAST_TOUCH_RAD) {
+            break;
+        }
+        a += CLOSING_STEP_RAD;
+    }
+    None
+}
 
 /// The final approach of a grasp plan, sampled.
 fn approach_path(p: &crate::planning::Plan) -> Vec<JointVector> {
@@ -548,6 +583,7 @@ impl Motion {
         let mut found: Option<(Box<crate::planning::Plan>, Option<f64>, Vec3)> = None;
         // the side approach's failure is the one reported: it is what people expect
         let mut side_failure: Option<PlanFailure> = None;
+        let mut fallback = None;
         let azimuths = grasp_azimuths(target);
         'hands: for (k, &preshape) in GRASP_PRESHAPES_RAD.iter().enumerate() {
             let mut params = self.params;
@@ -571,9 +607,21 @@ impl Motion {
                     {
                         false
                     }
+                    // the fingers closing on the target must not sweep into a neighbour (or the
+                    // table) on the way, and the object must come straight up off the table
+                    // after: else another side, tilt or pre-shape is tried, and this plan is
+                    // kept in case none does better
                     Ok(p) => {
-                        found = Some((p, (k > 0).then_some(preshape), goal.grasp_point));
-                        break 'hands;
+                        let sound = target_id.is_none_or(|t| {
+                            closing_meets(&world, &p.end(), hand, t).is_none() && self.lift_feasible(&world, &p, t)
+                        });
+                        let plan = (p, (k > 0).then_some(preshape), goal.grasp_point);
+                        if sound {
+                            found = Some(plan);
+                            break 'hands;
+                        }
+                        fallback.get_or_insert(plan);
+                        false
                     }
                     Err((e, budget_spent)) => {
                         side_failure.get_or_insert(e);
@@ -586,6 +634,7 @@ impl Motion {
                 }
             }
         }
+        let found = found.or(fallback);
         if found.is_none()
             && !others.is_empty()
             && let Some(PlanFailure::Unreachable(why)) = &side_failure
@@ -604,6 +653,21 @@ impl Motion {
             preshape,
             grasp_point,
         })
+    }
+
+    /// True when the grasp of `plan` (the target obstacle `target`, in `world`) can lift the
+    /// target straight up by [`LIFT_CHECK_M`] at least (the lift after the grasp is made as
+    /// high as it can go from there; see [`Self::plan_lift`]).
+    fn lift_feasible(
+        &self,
+        world: &crate::collision::CollisionWorld,
+        plan: &crate::planning::Plan,
+        target: crate::collision::ObstacleId,
+    ) -> bool {
+        let carried = world.carry(target, &plan.goal_pose);
+        let support = world.obstacle_id("table_top");
+        let out = crate::planning::plan_lift(world, &plan.end(), LIFT_CHECK_M, Some(carried), support, &self.params);
+        Self::outcome(out).is_ok()
     }
 
     /// The shape of `carried` (as the detector estimated it) and its pose in the base frame with
@@ -847,6 +911,48 @@ mod tests {
         box_.shape = crate::sim::ObjectShape::Box { size: [0.16, 0.06, 0.12] };
         assert_eq!(grasp_azimuths(&box_), vec![0.0]);
         assert_eq!(grasp_goal(&box_, 0.0, 0.5).grasp_point, box_.grasp_point);
+    }
+
+    #[test]
+    fn closing_fingers_that_would_sweep_a_neighbour_are_caught() {
+        let mut m = motion();
+        let can = can_at(1, Vec3::new(-0.65, 0.0, 0.59));
+        let g = m.plan_grasp(&JointVector::zeros(), &can, &[]).expect("a grasp of the can alone");
+        let q = *crate::control::sampled(g.approach.trajectory.as_ref(), 0.01).last().expect("approach");
+        let open = HandConfig::open();
+        let alone = m.world(&[&can]).expect("world");
+        let id = |w: &crate::collision::CollisionWorld| w.obstacle_id(&obstacle_name(1)).expect("target");
+        assert_eq!(closing_meets(&alone, &q, open, id(&alone)), None, "alone, the fingers close on the can");
+        // a smaller can on a ring around the target: the open hand at the grasp keeps clear of
+        // it, the closing fingers may not
+        let at = |d: f64, deg: f64| {
+            let (s, c) = deg.to_radians().sin_cos();
+            let mut nb = can_at(2, Vec3::new(-0.65 + d * c, d * s, 0.59));
+            nb.shape = crate::sim::ObjectShape::Cylinder { radius: 0.03, height: 0.12 };
+            nb
+        };
+        let mut swept = 0;
+        for k in 0..24 {
+            let nb = at(0.10, 15.0 * k as f64);
+            let w = m.world(&[&can, &nb]).expect("world");
+            let mut still = crate::collision::CheckConfig::new(open).with_margin(0.0);
+            still.grasp_target = Some(id(&w));
+            if w.check(&q, &still).is_none()
+                && let Some(hit) = closing_meets(&w, &q, open, id(&w))
+            {
+                assert!(hit.contains("object_2"), "{hit}");
+                swept += 1;
+            }
+            // far from the hand (where the arm at the grasp keeps clear of it): never in the sweep
+            let far = at(0.30, 15.0 * k as f64);
+            let w = m.world(&[&can, &far]).expect("world");
+            let mut still = crate::collision::CheckConfig::new(open).with_margin(CLOSING_MARGIN_M);
+            still.grasp_target = Some(id(&w));
+            if w.check(&q, &still).is_none() {
+                assert_eq!(closing_meets(&w, &q, open, id(&w)), None);
+            }
+        }
+        assert!(swept > 0, "some neighbour 10 cm away is in the fingers' sweep only");
     }
 
     #[test]

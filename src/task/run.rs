@@ -12,7 +12,7 @@ use super::pipeline::{Motion, Perception, PlanFailure, PlannedMotion, TargetInfo
 use super::scenario::Scenario;
 use crate::camera::{CameraCalibration, RgbImage};
 use crate::control::{Follower, GraspParams, HandController, HandPhase};
-use crate::kinematics::{ArmModel, HandConfig, LinkShape, ShapeKind, fk};
+use crate::kinematics::{ArmModel, HandConfig, LinkShape, fk};
 use crate::math::{JointVector, Pose, Vec3, quat_wxyz};
 use crate::sim::{Sim, SimError};
 use std::collections::VecDeque;
@@ -181,10 +181,6 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
     // the motion under way meets an object placed after it was planned: stop, then plan again
     let mut replan = false;
     let mut holding = false;
-    // ids in `known` whose estimate comes from a partial view (see `Observation::hidden`), and
-    // the partly seen tracks already checked against the motion under way
-    let mut partial: Vec<usize> = Vec::new();
-    let mut checked_partial: std::collections::BTreeSet<usize> = Default::default();
 
     loop {
         let t = sim.time();
@@ -231,12 +227,12 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 let shadow = perception.projector_shadow();
                 let mask = robot_mask(&arm, &sim.arm_q(), &hc, &perception.calib, &extra, 4.0, shadow.as_ref());
                 let noise_before = prof.noise_s;
-                let seen = perception.observe(&frame, t, &mask, &mut prof);
+                let fresh = perception.observe(&frame, t, &mask, &mut prof);
                 prof.detect_s += t1.elapsed().as_secs_f64() - (prof.noise_s - noise_before);
                 if perception.scene_moving() {
                     last_moving_t = t;
                 }
-                for target in seen.fresh {
+                for target in fresh {
                     let near = |p: &Vec3| (p.xy() - target.base_centre.xy()).norm() < NEAR_M;
                     if given_up.iter().any(near) {
                         continue; // the object of a twice-failed grasp: left where it is
@@ -267,54 +263,8 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         log_event(&mut report, e, opts.verbose);
                         replan = true;
                     }
-                    // seen whole now: it replaces the estimate from a partial view
-                    known.retain(|k| !(k.id == target.id || (partial.contains(&k.id) && near(&k.base_centre))));
                     known.push(target.clone());
                     queue.push_back(Job { target, attempts, approach: None, grasp_point: None, deferred: 0 });
-                }
-                // an object the arm hides in part (set down beside the path while the arm was
-                // over it) is not reported until seen whole; meanwhile its estimate from the
-                // part in view keeps the motion under way clear of it
-                for object in seen.hidden {
-                    let near = |p: &Vec3| (p.xy() - object.base_centre.xy()).norm() < NEAR_M;
-                    // pixels of the carried object the mask missed (it shifted in the grip)
-                    // are not an object on the table: a top as high as its top, beside it
-                    let in_hand = extra.iter().any(|(shape, pose)| {
-                        let (r, half_h) = match shape.kind {
-                            ShapeKind::Cylinder { radius, half_length } => (radius, half_length),
-                            ShapeKind::Box { half } => (half[0].hypot(half[1]), half[2]),
-                            _ => (0.0, 0.0),
-                        };
-                        let top = pose.translation.vector.z + half_h;
-                        let object_top = object.base_centre.z + object.shape.height();
-                        (pose.translation.vector.xy() - object.base_centre.xy()).norm() < r + NEAR_M
-                            && (top - object_top).abs() < 0.03
-                    });
-                    let accounted = in_hand
-                        || known.iter().any(|k| near(&k.base_centre))
-                        || handled.iter().any(|(p, _)| near(p))
-                        || given_up.iter().any(near);
-                    if replan || accounted || checked_partial.contains(&object.id) {
-                        continue;
-                    }
-                    if let Some(why) = path_ahead_meets(&phase, &current, &motion, hc, &object, &carried) {
-                        checked_partial.insert(object.id);
-                        let e = Event::new(
-                            t,
-                            state_of(&phase),
-                            current.as_ref().map(|j| j.target.id),
-                            format!(
-                                "the path ahead meets an object seen in part (track {}: {why}); stopping to plan again",
-                                object.id
-                            ),
-                        );
-                        log_event(&mut report, e, opts.verbose);
-                        replan = true;
-                        partial.push(object.id);
-                        known.push(object);
-                    } else if matches!(phase, Phase::Following { .. }) {
-                        checked_partial.insert(object.id);
-                    }
                 }
             }
             if let Some(every) = opts.gif_every_s
