@@ -876,16 +876,10 @@ fn start_job(
                 Some(a) => format!("to the grasp pose, the hand pre-shaped to {a:.2} rad"),
                 None => "to the grasp pose".to_string(),
             };
-            let mut e = Event::new(t, TaskState::ToGrasp, Some(job.target.id), what.clone());
+            let mut e = Event::new(t, TaskState::ToGrasp, Some(job.target.id), what);
             e.planning_ms = Some(to_pre.planning_ms);
             e.grasp_point = Some([grasp_point.x, grasp_point.y, grasp_point.z]);
-            if verbose {
-                println!(
-                    "{:8.2} s  to_grasp   target {}  {what}  planning {:.1} ms",
-                    t, job.target.id, to_pre.planning_ms
-                );
-            }
-            report.events.push(e);
+            log_event(report, e, verbose);
             report.plans.push(executed("grasp", Some(job.target.id), t, to_pre.trajectory.as_ref()));
             job.approach = Some(approach);
             job.grasp_point = Some(grasp_point);
@@ -900,10 +894,7 @@ fn start_job(
                 Some(job.target.id),
                 format!("blocked by a neighbour ({r}); taking the others first"),
             );
-            if verbose {
-                println!("{:8.2} s  idle       target {}  {}", t, job.target.id, e.what);
-            }
-            report.events.push(e);
+            log_event(report, e, verbose);
             job.deferred += 1;
             queue.push_back(job);
             Phase::Idle
@@ -915,10 +906,7 @@ fn start_job(
                 PlanFailure::NoPath(r) => (FailureStage::Planning, r.clone()),
             };
             let e = Event::new(t, TaskState::Idle, Some(job.target.id), format!("{}; skipping it", failure_text(&f)));
-            if verbose {
-                println!("{:8.2} s  idle       target {}  {}", t, job.target.id, e.what);
-            }
-            report.events.push(e);
+            log_event(report, e, verbose);
             report.target_outcomes.push((job.target.id, Some((stage, reason))));
             Phase::Idle
         }

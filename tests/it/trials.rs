@@ -6,11 +6,11 @@
 use super::common::*;
 use std::path::Path;
 
-/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit e4b14ba: 489/500 =
-/// 0.978 (Wilson 95 %: 0.961..0.988; at 13a89f0 it was 461/500 = 0.922, at 8895139 449/500 =
-/// 0.898). The gate's own 30 trials (that batch's first 30) scored 30/30 at e4b14ba; the floor
-/// is 0.928, i.e. 28 of 30.
-const RATE_500: f64 = 0.978;
+/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit 1d455a5: 491/500 =
+/// 0.982 (Wilson 95 %: 0.966..0.991; at e4b14ba it was 489/500 = 0.978, at 13a89f0 461/500 =
+/// 0.922). The gate's own 30 trials (that batch's first 30) scored 30/30 at 1d455a5; the floor
+/// is 0.932, i.e. 28 of 30.
+const RATE_500: f64 = 0.982;
 /// Trials in the gate and its batch seed.
 const N: usize = 30;
 const SEED: &str = "1";
