@@ -310,7 +310,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
             Phase::Following { follower, then, state } => {
                 // a person reaching in, or anything else moving in view: the reach waits for
                 // the scene to be still (a monitored stop), for at most MAX_HOLD_S
-                if matches!(*state, TaskState::ToGrasp | TaskState::Approach | TaskState::ToThrow | TaskState::ToZero) {
+                if watches_workspace(*state) {
                     let moving = t - last_moving_t < QUIET_S;
                     let capped = follower.paused_s() >= MAX_HOLD_S;
                     let hold = replan || (moving && !capped);
@@ -686,6 +686,17 @@ fn sim_step(
 /// Two estimates of objects' base centres closer than this (m) are of the same object.
 const NEAR_M: f64 = 0.06;
 
+/// The motions that stop while something moves in view and are checked against objects seen
+/// after they were planned: the reach, the final approach, the carry to the bin, the way home.
+fn watches_workspace(state: TaskState) -> bool {
+    matches!(state, TaskState::ToGrasp | TaskState::Approach | TaskState::ToThrow | TaskState::ToZero)
+}
+
+/// The known targets other than target `id`: the obstacles of a plan for it.
+fn others_than(known: &[TargetInfo], id: usize) -> Vec<TargetInfo> {
+    known.iter().filter(|k| k.id != id).cloned().collect()
+}
+
 /// Where the motion under way in `phase` (a reach with the final approach after it, a throw
 /// carrying `carried`, the way home) comes within the margin of `object`, seen after it was
 /// planned; `None` when it keeps clear, or nothing is under way.
@@ -698,7 +709,7 @@ fn path_ahead_meets(
     carried: &Option<TargetInfo>,
 ) -> Option<String> {
     let Phase::Following { follower, state, .. } = phase else { return None };
-    if !matches!(state, TaskState::ToGrasp | TaskState::Approach | TaskState::ToThrow | TaskState::ToZero) {
+    if !watches_workspace(*state) {
         return None;
     }
     let mut path = follower.remaining(RECHECK_DT_S);
@@ -798,7 +809,7 @@ fn start_throw(
     verbose: bool,
 ) -> Phase {
     let throw = Vec3::new(THROW_POINT[0], THROW_POINT[1], THROW_POINT[2]);
-    let others: Vec<TargetInfo> = known.iter().filter(|k| k.id != job.target.id).cloned().collect();
+    let others = others_than(known, job.target.id);
     let t0 = Instant::now();
     let plan = motion.plan_throw(q, &job.target, &others, &throw);
     prof.plan_s += t0.elapsed().as_secs_f64();
@@ -863,7 +874,7 @@ fn start_job(
     prof: &mut StageProfile,
     verbose: bool,
 ) -> Phase {
-    let others: Vec<TargetInfo> = known.iter().filter(|k| k.id != job.target.id).cloned().collect();
+    let others = others_than(known, job.target.id);
     let t0 = Instant::now();
     let plan = motion.plan_grasp(q, &job.target, &others);
     prof.plan_s += t0.elapsed().as_secs_f64();
