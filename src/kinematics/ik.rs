@@ -413,6 +413,33 @@ pub fn step_towards(
     mode: StepMode,
     params: &StepParams,
 ) -> StepOutcome {
+    step_towards_posture(arm, q, target, mode, params, None)
+}
+
+/// A posture the null-space drive of [`step_towards_posture`] pulls the joints toward.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Posture {
+    /// The preferred joint vector (e.g. the goal's IK solution).
+    pub q: JointVector,
+    /// Gain of the pull per iteration (1: the whole joint offset, before the cap).
+    pub gain: f64,
+    /// Largest null-space step per joint and iteration with the pull, rad (it replaces
+    /// `StepParams::max_null_step` for the sum of both terms).
+    pub max_step: f64,
+}
+
+/// [`step_towards`] whose null-space drive also pulls the joints toward `posture`:
+/// `g = −k∇H + k_p (q_p − q)`, capped at the posture's `max_step` per joint and faded with the
+/// error like the joint-limit term. The tcp motion is the same task; only the self-motion differs, so a
+/// tree whose every step is taken this way drifts toward the posture's family of solutions.
+pub fn step_towards_posture(
+    arm: &ArmModel,
+    q: &JointVector,
+    target: &Pose,
+    mode: StepMode,
+    params: &StepParams,
+    posture: Option<&Posture>,
+) -> StepOutcome {
     let goal = Goal::from_pose(target, mode);
     let mut q = clamp_to_limits(arm, q);
     let mut hit_limit = false;
@@ -421,7 +448,14 @@ pub fn step_towards(
     let e0 = r.e.norm().max(1e-12);
     while !r.within(params.tol_position, params.tol_rotation) && iterations < params.max_iterations {
         let fade = (r.e.norm() / e0).min(1.0);
-        let g = null_drive(arm, &q, params.nullspace_gain, params.max_null_step) * fade;
+        let g = match posture {
+            None => null_drive(arm, &q, params.nullspace_gain, params.max_null_step) * fade,
+            Some(p) => {
+                let mut g = null_drive(arm, &q, params.nullspace_gain, params.max_null_step) + (p.q - q) * p.gain;
+                cap_step(&mut g, p.max_step);
+                g * fade
+            }
+        };
         let Some(mut dq) = dls_step(&r, &g, LM_WEIGHT * r.energy()) else { break };
         cap_step(&mut dq, params.max_joint_step);
         let raw = q + dq;
@@ -747,5 +781,39 @@ mod tests {
             }
         }
         assert!(converged >= 891, "{converged}/900 short moves converged");
+    }
+
+    #[test]
+    fn the_posture_pull_moves_the_joints_toward_the_posture_and_the_tcp_to_the_same_target() {
+        let a = arm();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(14);
+        let sp = StepParams::default();
+        let (mut tried, mut closer, mut sum_with, mut sum_without) = (0, 0, 0.0, 0.0);
+        while tried < 200 {
+            let q = random_q(&a, &mut rng);
+            let bent = q[1].abs() > 0.3 && q[3].abs() > 0.5 && q[5].abs() > 0.3;
+            if !bent || crate::kinematics::joint_limits::near_limit(&a, &q, 0.1) {
+                continue;
+            }
+            let t = fk(&a, &q);
+            let dx = Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+            let target = Pose::from_parts((t.translation.vector + dx.normalize() * 0.03).into(), t.rotation);
+            let offset = JointVector::from_fn(|_, _| rng.random_range(-0.5..0.5));
+            let posture = Posture { q: q + offset, gain: 1.0, max_step: 0.05 };
+            let plain = step_towards(&a, &q, &target, StepMode::Pose, &sp);
+            let pulled = step_towards_posture(&a, &q, &target, StepMode::Pose, &sp, Some(&posture));
+            if !(plain.converged && pulled.converged) {
+                continue;
+            }
+            tried += 1;
+            // the same task: the tcp is on the target either way
+            assert!(pulled.position_error <= sp.tol_position && pulled.rotation_error <= sp.tol_rotation);
+            let (dw, dn) = ((pulled.q - posture.q).norm(), (plain.q - posture.q).norm());
+            closer += usize::from(dw < dn);
+            sum_with += dw;
+            sum_without += dn;
+        }
+        assert!(closer >= 180, "{closer}/200 steps ended nearer the posture");
+        assert!(sum_with < 0.99 * sum_without, "{sum_with} vs {sum_without}");
     }
 }

@@ -16,8 +16,8 @@ pub mod model;
 
 pub use fk::{ChainFrames, ChainState, chain_state, fk, fk_frames, fk_matrix};
 pub use ik::{
-    IkOutcome, IkParams, IkTarget, StepMode, StepOutcome, StepParams, nullspace_projection, solve, step_towards,
-    target_error,
+    IkOutcome, IkParams, IkTarget, Posture, StepMode, StepOutcome, StepParams, nullspace_projection, solve,
+    step_towards, step_towards_posture, target_error,
 };
 pub use jacobian::{Jacobian, jacobian, jacobian_of_state};
 pub use joint_limits::{

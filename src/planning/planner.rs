@@ -3,6 +3,17 @@
 //! and [`plan_throw`] (grasp → straight lift → throw point, object carried). Each plans, re-plans
 //! once on failure, then smooths (joint-space shortcuts, re-checked) and time-parameterises.
 //!
+//! The workspace planner grows two workspace trees ([`workspace_rrt_connect`]): one from the
+//! start and one from the goal's collision-free IK solution (for the grasp the pre-grasp end of
+//! the checked straight approach; for the throw the solution nearest the lifted start). Every
+//! extension of either tree is the same gradient-projection step, whose null-space drive also
+//! pulls the joints toward the posture at the other end (`posture_gain`): the arm is redundant,
+//! and a tree that reaches the goal's tcp pose in another posture family (measured: the base
+//! joint on the wrong side of its ±π limit for the carry to the bin) cannot finish. Nodes of the
+//! two trees within `goal_link_radius` are linked by a straight joint motion whose tcp stays
+//! within `max_tcp_deviation` of the straight line (so the tcp path stays coherent). A start-tree
+//! node with φ < ε still ends the search with its own final approach, as in the paper.
+//!
 //! Margins: tree and shortcut edges keep `margin` (1 cm) from everything; the final approach
 //! segment, and edges that end within `approach_zone` of the pre-grasp point (where the hand has
 //! to be as low as the grasp: the palm's lower edge is ~1 cm above the table for the jar), keep
@@ -11,7 +22,7 @@
 
 use super::goal_region::{GraspGoal, PhiParams, phi};
 use super::path::{dedup, joint_path_length, recheck_dense, shortcut, tcp_cost, tcp_path_length};
-use super::rrt::{ExtendFailure, GoalCheck, RrtParams, RrtStats, workspace_rrt};
+use super::rrt::{ExtendFailure, Found, GoalCheck, RrtParams, RrtStats, workspace_rrt, workspace_rrt_connect};
 use super::rrt_connect::{ConnectParams, rrt_connect};
 use super::timing::{TimingParams, Trajectory, parameterize};
 use crate::collision::{Carried, CheckConfig, Collision, CollisionWorld, DEFAULT_MARGIN, ObstacleId};
@@ -69,7 +80,7 @@ pub struct PlanParams {
     pub lift_height: f64,
     /// The carried orientation reaches the goal's this far (m) before the goal.
     pub orientation_blend: f64,
-    /// Padding of the sampling box around start and goal, m (0.3).
+    /// Padding of the sampling box around start and goal, m (0.5).
     pub sample_pad: f64,
     /// Largest change of any joint in one extension, rad (1.5): a larger one is an IK jump.
     pub max_extension_joint_step: f64,
@@ -106,6 +117,14 @@ pub struct PlanParams {
     pub corner_dt: f64,
     /// Random seeds tried per IK goal check (besides the start).
     pub ik_seeds: usize,
+    /// Gain of the pull of each workspace tree toward the posture at the other end (the goal's
+    /// IK solution, the start) in the null space of every extension (1; 0 disables it).
+    pub posture_gain: f64,
+    /// Largest null-space step per joint and resolved-rate iteration of that pull, rad (0.05).
+    pub posture_max_step: f64,
+    /// Nodes of the two workspace trees closer than this are tried with a straight joint motion
+    /// ([`joint_link`]), m (0.3).
+    pub goal_link_radius: f64,
 }
 
 impl Default for PlanParams {
@@ -124,7 +143,7 @@ impl Default for PlanParams {
             cartesian_step: 0.005,
             lift_height: 0.10,
             orientation_blend: 0.15,
-            sample_pad: 0.3,
+            sample_pad: 0.5,
             max_extension_joint_step: 1.5,
             max_tcp_deviation: 0.02,
             smoothing_iterations: 40,
@@ -141,6 +160,9 @@ impl Default for PlanParams {
             acceleration: super::timing::ARM_ACCELERATION,
             corner_dt: 0.01,
             ik_seeds: 12,
+            posture_gain: 1.0,
+            posture_max_step: 0.05,
+            goal_link_radius: 0.3,
         }
     }
 }
@@ -455,63 +477,121 @@ fn workspace_attempt<R: Rng>(
     goal_rot: Rot,
     checks: &Checks,
     goal_test: &mut GoalFn<'_>,
+    goal_q: Option<(JointVector, &[JointVector])>,
     deadline: Instant,
     rng: &mut R,
     fails: &mut Failures,
 ) -> Option<(Vec<JointVector>, Vec<JointVector>)> {
     let arm = world.arm();
     let t_root = fk(arm, root);
+    let pull = |q: JointVector| {
+        (p.posture_gain > 0.0).then_some(ik::Posture { q, gain: p.posture_gain, max_step: p.posture_max_step })
+    };
+    // tree 0 (from the start) is pulled toward the goal's posture, tree 1 (from the goal) toward
+    // the start's
+    let postures = [goal_q.and_then(|(q, _)| pull(q)), pull(*root)];
     let field =
         OrientationField::new(t_root.rotation, t_root.translation.vector, goal_rot, goal_pos, p.orientation_blend);
     let mut sampler = box_sampler(t_root.translation.vector, goal_pos, p.sample_pad);
     let last_collision: std::cell::RefCell<Option<Collision>> = std::cell::RefCell::new(None);
     let mut approach_ik = 0;
     let mut approach_collision = 0;
-    let result = workspace_rrt(
-        t_root.translation.vector,
-        *root,
-        goal_pos,
-        &p.rrt,
-        Some(deadline),
-        |rng: &mut R| sampler(rng),
-        |q, from, to| {
-            let target = Pose::from_parts(nalgebra::Translation3::from(*to), field.at(to));
-            let o = ik::step_towards(arm, q, &target, StepMode::Pose, &p.step);
-            if !o.within_limits || (!o.converged && o.hit_limit) {
-                return Err(ExtendFailure::Limits);
+    let extend = |tree: usize, q: &JointVector, from: &Vec3, to: &Vec3| {
+        let target = Pose::from_parts(nalgebra::Translation3::from(*to), field.at(to));
+        let o = ik::step_towards_posture(arm, q, &target, StepMode::Pose, &p.step, postures[tree].as_ref());
+        if !o.within_limits || (!o.converged && o.hit_limit) {
+            return Err(ExtendFailure::Limits);
+        }
+        if !o.converged
+            || (o.q - q).amax() > p.max_extension_joint_step
+            || deviation(world, q, &o.q, from, to) > p.max_tcp_deviation
+        {
+            return Err(ExtendFailure::Ik);
+        }
+        let reached = tcp_of(world, &o.q);
+        if let Some(c) = world.check_motion(q, &o.q, checks.for_edge(from, &reached)) {
+            *last_collision.borrow_mut() = Some(c);
+            return Err(ExtendFailure::Collision);
+        }
+        Ok((reached, o.q))
+    };
+    let goal = |_: &Vec3, q: &JointVector| match goal_test(q) {
+        Ok(suffix) => GoalCheck::Accepted(suffix),
+        Err(None) => GoalCheck::Outside,
+        Err(Some((kind, c))) => {
+            if kind == ExtendFailure::Collision {
+                approach_collision += 1;
+            } else {
+                approach_ik += 1;
             }
-            if !o.converged
-                || (o.q - q).amax() > p.max_extension_joint_step
-                || deviation(world, q, &o.q, from, to) > p.max_tcp_deviation
-            {
-                return Err(ExtendFailure::Ik);
+            if c.is_some() {
+                *last_collision.borrow_mut() = c;
             }
-            let reached = tcp_of(world, &o.q);
-            if let Some(c) = world.check_motion(q, &o.q, checks.for_edge(from, &reached)) {
-                *last_collision.borrow_mut() = Some(c);
-                return Err(ExtendFailure::Collision);
-            }
-            Ok((reached, o.q))
-        },
-        |_, q| match goal_test(q) {
-            Ok(suffix) => GoalCheck::Accepted(suffix),
-            Err(None) => GoalCheck::Outside,
-            Err(Some((kind, c))) => {
-                if kind == ExtendFailure::Collision {
-                    approach_collision += 1;
-                } else {
-                    approach_ik += 1;
-                }
-                if c.is_some() {
-                    *last_collision.borrow_mut() = c;
-                }
-                GoalCheck::Rejected
-            }
-        },
-        rng,
-    );
-    accumulate(fails, &result.stats, result.timed_out, last_collision.into_inner(), approach_ik, approach_collision);
-    result.found.map(|(nodes, suffix)| (nodes.into_iter().map(|n| n.q).collect(), suffix))
+            GoalCheck::Rejected
+        }
+    };
+    let (found, stats, timed_out) = match goal_q {
+        None => {
+            let r = workspace_rrt(
+                t_root.translation.vector,
+                *root,
+                goal_pos,
+                &p.rrt,
+                Some(deadline),
+                |rng: &mut R| sampler(rng),
+                |q, from, to| extend(0, q, from, to),
+                goal,
+                rng,
+            );
+            (r.found.map(|(nodes, suffix)| (nodes.into_iter().map(|n| n.q).collect(), suffix)), r.stats, r.timed_out)
+        }
+        Some((qg, suffix)) => {
+            let r = workspace_rrt_connect(
+                (t_root.translation.vector, *root),
+                (tcp_of(world, &qg), qg),
+                &p.rrt,
+                Some(deadline),
+                |rng: &mut R| sampler(rng),
+                extend,
+                goal,
+                |qa, pa, qb, pb| {
+                    (pa - pb).norm() <= p.goal_link_radius
+                        && joint_link(world, p, qa, qb, pa, pb, checks.for_edge(pa, pb))
+                },
+                rng,
+            );
+            let found = r.found.map(|f| match f {
+                Found::Goal(nodes, s) => (nodes.into_iter().map(|n| n.q).collect(), s),
+                Found::Linked(nodes) => (nodes.into_iter().map(|n| n.q).collect(), suffix.to_vec()),
+            });
+            (found, r.stats, r.timed_out)
+        }
+    };
+    accumulate(fails, &stats, timed_out, last_collision.into_inner(), approach_ik, approach_collision);
+    found
+}
+
+/// The tree's link to the goal's IK solution: a straight joint motion from a node `qa` (tcp at
+/// `pa`) to `qb` (tcp at `pb`) whose joints move at most `max_extension_joint_step`, whose tcp
+/// stays within `max_tcp_deviation` of the straight line at a quarter, half and three quarters
+/// of the way (the tcp path stays coherent), and which is collision free with `cfg`.
+fn joint_link(
+    world: &CollisionWorld,
+    p: &PlanParams,
+    qa: &JointVector,
+    qb: &JointVector,
+    pa: &Vec3,
+    pb: &Vec3,
+    cfg: &CheckConfig,
+) -> bool {
+    if (qb - qa).amax() > p.max_extension_joint_step {
+        return false;
+    }
+    let coherent = [0.25, 0.5, 0.75].iter().all(|&s| {
+        let q = qa + (qb - qa) * s;
+        (tcp_of(world, &q) - (pa + (pb - pa) * s)).norm() <= p.max_tcp_deviation
+    });
+    coherent && world.check_motion(qa, qb, cfg).is_none()
 }
 
 fn accumulate(f: &mut Failures, s: &RrtStats, timed_out: bool, c: Option<Collision>, ai: usize, ac: usize) {
@@ -625,6 +705,11 @@ fn ik_solutions<R: Rng>(
         let d = last.map(|c| format!("every IK solution collides, e.g. {c}")).unwrap_or_default();
         Err((UnreachableReason::Collision, d))
     }
+}
+
+/// The joint vector of `qs` nearest to `q` (largest joint difference).
+fn nearest_joints(q: &JointVector, qs: &[JointVector]) -> Option<JointVector> {
+    qs.iter().min_by(|a, b| (*a - q).amax().total_cmp(&(*b - q).amax())).copied()
 }
 
 fn elapsed_ms(t0: Instant) -> f64 {
@@ -960,6 +1045,7 @@ pub fn plan_grasp<R: Rng>(
                     rot,
                     &checks,
                     &mut goal_test,
+                    cand.approach.first().map(|q| (*q, &cand.approach[1..])),
                     attempt_deadline,
                     rng,
                     &mut fails,
@@ -1111,7 +1197,7 @@ pub fn plan_throw<R: Rng>(
     let rots = throw_orientations(world, &g, &root_rot, p.throw_tilt, p.throw_roll);
     let mut feasible: Vec<(usize, Vec<JointVector>)> = Vec::new();
     let mut why = (UnreachableReason::Ik, String::from("no throw orientation within the arm's reach"));
-    let want = if planner == Planner::Joint { 3 } else { 1 };
+    let want = 3;
     for (ri, rot) in rots.iter().enumerate() {
         if feasible.len() >= p.attempts.max(1) || Instant::now() >= deadline {
             break;
@@ -1162,6 +1248,7 @@ pub fn plan_throw<R: Rng>(
                     rot,
                     &checks,
                     &mut goal_test,
+                    nearest_joints(&root, qs).map(|q| (q, &[][..])),
                     attempt_deadline,
                     rng,
                     &mut fails,
@@ -1376,4 +1463,78 @@ pub fn plan_to_joints<R: Rng>(
     }
     let (reason, detail) = classify(&fails);
     no_plan(reason, detail, t0, &fails, attempts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::collision::{Obstacle, load_workcell};
+    use crate::kinematics::ArmModel;
+    use crate::planning::side_grasp;
+    use rand::SeedableRng;
+
+    fn world(objects: &[Obstacle]) -> CollisionWorld {
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let arm = ArmModel::from_urdf_file(root.join("models/powercube_lwa3_bh8.urdf")).expect("urdf");
+        let mut all = load_workcell(root.join(crate::collision::DEFAULT_WORKCELL)).expect("workcell");
+        all.extend(objects.iter().cloned());
+        CollisionWorld::new(&arm, &all).expect("world")
+    }
+
+    /// The paper's problem (a chips can at its grasp point, a jar beside it; then the throw with
+    /// the can carried), both planners, iteration budgets only: each finds a path that a dense
+    /// re-check (2 mm of tcp, 1 mrad of joint) finds free, ending on the goal pose.
+    #[test]
+    fn both_planners_solve_the_papers_grasp_and_throw_with_rechecked_paths() {
+        let can = Obstacle::upright_cylinder("target", -0.587, -0.260, 0.530, 0.0375, 0.23);
+        let jar = Obstacle::upright_cylinder("other", -0.75, -0.05, 0.530, 0.0425, 0.11);
+        let w = world(&[can.clone(), jar]);
+        let target = w.obstacle_id("target");
+        let goal = side_grasp(&can).expect("side grasp");
+        let p = PlanParams {
+            time_budget: Duration::from_secs(60),
+            smoothing_budget: Duration::from_secs(60),
+            ..Default::default()
+        };
+        for planner in [Planner::Workspace, Planner::Joint] {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+            let req = GraspRequest { start: JointVector::zeros(), goal, target };
+            let PlanOutcome::Found(g) = plan_grasp(&w, &req, planner, &p, &mut rng) else {
+                panic!("{planner:?}: no grasp plan")
+            };
+            assert!(g.recheck(&w, 0.002, 0.001).is_none(), "{planner:?} grasp path collides");
+            let end = fk(w.arm(), &g.end());
+            assert!((end.translation.vector - goal.grasp_point).norm() < 1e-3, "{planner:?}: {end:?}");
+            assert!(g.stats.tcp_path_length_m < 1.5 * g.stats.straight_line_m, "{planner:?}: {:?}", g.stats);
+            let req = ThrowRequest {
+                start: g.end(),
+                carried: target.map(|t| w.carry(t, &end)),
+                support: w.obstacle_id("table_top"),
+                goal: ThrowGoal { point: Vec3::new(-0.700, 0.550, 0.250), approach: None },
+            };
+            let PlanOutcome::Found(t) = plan_throw(&w, &req, planner, &p, &mut rng) else {
+                panic!("{planner:?}: no throw plan")
+            };
+            assert!(t.recheck(&w, 0.002, 0.001).is_none(), "{planner:?} throw path collides");
+            let at = fk(w.arm(), &t.end()).translation.vector;
+            assert!((at - req.goal.point).norm() < 1e-3, "{planner:?}: throw ends at {at:?}");
+        }
+    }
+
+    /// The two-tree link keeps the tcp near the straight line: a joint motion that swings the
+    /// tcp away from it is refused, a short one along it is taken.
+    #[test]
+    fn the_joint_link_refuses_an_incoherent_tcp_path() {
+        let w = world(&[]);
+        let p = PlanParams::default();
+        let cfg = CheckConfig::new(p.open_hand).with_margin(p.margin);
+        let qa = JointVector::from_column_slice(&[0.3, -0.4, 0.0, -0.8, 0.0, -0.4, 0.0]);
+        let near = qa + JointVector::from_element(0.02);
+        let (pa, pn) = (tcp_of(&w, &qa), tcp_of(&w, &near));
+        assert!(joint_link(&w, &p, &qa, &near, &pa, &pn, &cfg));
+        // the base joint swung 1.2 rad and back: same ends in the tcp's terms, a long arc between
+        let swung = qa + JointVector::from_column_slice(&[1.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let ps = tcp_of(&w, &swung);
+        assert!(!joint_link(&w, &p, &qa, &swung, &pa, &ps, &cfg), "arc of {:.3} m", (ps - pa).norm());
+    }
 }

@@ -6,6 +6,10 @@
 //! joint motion from the parent's joint vector (gradient-projection IK) and rejects it when the
 //! step does not converge, leaves the joint limits or collides along the edge.
 //!
+//! Goal samples start from the nearest node whose first step toward the goal has not failed
+//! (`goal_memory`: otherwise the same blocked node is retried on every goal sample).
+//! [`workspace_rrt_connect`] grows a second tree from the goal and links the two.
+//!
 //! Generic over the joint state `Q`, the sampler and the closures; the RNG is passed in.
 
 use crate::math::Vec3;
@@ -23,11 +27,14 @@ pub struct RrtParams {
     /// On a goal sample, keep stepping toward the goal while the steps succeed (greedy
     /// "connect" toward the goal; each step is still one `extend`).
     pub greedy_goal: bool,
+    /// A node whose first step toward the goal failed is not chosen again for a goal sample
+    /// (the nearest node to the goal is otherwise retried on every goal sample).
+    pub goal_memory: bool,
 }
 
 impl Default for RrtParams {
     fn default() -> Self {
-        Self { step: 0.05, goal_bias: 0.2, max_iterations: 2000, greedy_goal: true }
+        Self { step: 0.05, goal_bias: 0.2, max_iterations: 2000, greedy_goal: true, goal_memory: true }
     }
 }
 
@@ -92,10 +99,13 @@ pub struct RrtResult<Q, G> {
     pub timed_out: bool,
 }
 
-fn nearest<Q>(nodes: &[Node<Q>], p: &Vec3) -> usize {
+fn nearest<Q>(nodes: &[Node<Q>], p: &Vec3, skip: &[bool]) -> usize {
     let mut best = 0;
     let mut bd = f64::INFINITY;
     for (i, n) in nodes.iter().enumerate() {
+        if skip.get(i).copied().unwrap_or(false) {
+            continue;
+        }
         let d = (n.position - p).norm_squared();
         if d < bd {
             bd = d;
@@ -145,6 +155,9 @@ pub fn workspace_rrt<Q: Clone, G, R: rand::Rng>(
     }
     let step = params.step.max(1e-6);
     let mut timed_out = false;
+    // nodes whose first step toward the goal failed: not chosen again for a goal sample
+    let mut goal_blocked: Vec<bool> = vec![false];
+    let no_skip: [bool; 0] = [];
     while stats.iterations < params.max_iterations {
         if deadline.is_some_and(|d| Instant::now() >= d) {
             timed_out = true;
@@ -153,7 +166,12 @@ pub fn workspace_rrt<Q: Clone, G, R: rand::Rng>(
         stats.iterations += 1;
         let to_goal = rng.random::<f64>() < params.goal_bias;
         let target = if to_goal { goal_position } else { sample(rng) };
-        let mut near = nearest(&nodes, &target);
+        let skip: &[bool] = if to_goal && params.goal_memory { &goal_blocked } else { &no_skip };
+        let mut near = nearest(&nodes, &target, skip);
+        if to_goal && params.goal_memory && goal_blocked[near] {
+            continue; // every node has failed toward the goal: random samples only
+        }
+        let first = near;
         loop {
             let from = nodes[near].position;
             let d = target - from;
@@ -165,18 +183,28 @@ pub fn workspace_rrt<Q: Clone, G, R: rand::Rng>(
             match extend(&nodes[near].q, &from, &to) {
                 Err(ExtendFailure::Ik) => {
                     stats.ik_failures += 1;
+                    if to_goal && near == first {
+                        goal_blocked[near] = true;
+                    }
                     break;
                 }
                 Err(ExtendFailure::Limits) => {
                     stats.limit_failures += 1;
+                    if to_goal && near == first {
+                        goal_blocked[near] = true;
+                    }
                     break;
                 }
                 Err(ExtendFailure::Collision) => {
                     stats.collision_failures += 1;
+                    if to_goal && near == first {
+                        goal_blocked[near] = true;
+                    }
                     break;
                 }
                 Ok((p, q)) => {
                     nodes.push(Node { position: p, q, parent: Some(near) });
+                    goal_blocked.push(false);
                     let k = nodes.len() - 1;
                     match goal(&nodes[k].position, &nodes[k].q) {
                         GoalCheck::Accepted(g) => {
@@ -199,6 +227,210 @@ pub fn workspace_rrt<Q: Clone, G, R: rand::Rng>(
     }
     stats.nodes = nodes.len();
     RrtResult { found: None, stats, timed_out }
+}
+
+/// What [`workspace_rrt_connect`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Found<Q, G> {
+    /// A node of the start tree passed the goal test: root-to-node path and the goal data.
+    Goal(Vec<Node<Q>>, G),
+    /// The two trees were linked: start root to goal root (the goal tree's nodes reversed).
+    Linked(Vec<Node<Q>>),
+}
+
+/// Result of [`workspace_rrt_connect`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConnectResult<Q, G> {
+    /// The path, when found.
+    pub found: Option<Found<Q, G>>,
+    /// Counters (both trees).
+    pub stats: RrtStats,
+    /// True when the search stopped on the deadline rather than the iteration budget.
+    pub timed_out: bool,
+}
+
+/// The start tree (0) and the goal tree (1) of [`workspace_rrt_connect`].
+struct Trees<Q> {
+    nodes: [Vec<Node<Q>>; 2],
+    goal_blocked: Vec<bool>,
+}
+
+/// A workspace tree grown from both ends (the RRT-Connect scheme of Kuffner & LaValle applied to
+/// the workspace tree above): the start tree from `root` and a goal tree from `goal` (the tcp
+/// position and joint state of an IK solution of the goal). Iterations alternate between the
+/// trees; each extends toward a sample (or, with probability `goal_bias`, toward the other
+/// tree's root, greedily) by the same `extend` steps, and every new node is offered to the
+/// other tree: its nearest node steps greedily toward it, and each node so reached, and the
+/// nearest itself, is tried with `link(q_start_tree, p_start_tree, q_goal_tree, p_goal_tree)`
+/// (the caller's straight joint motion between the two, checked). New nodes of the start tree
+/// also get the goal test, as in [`workspace_rrt`].
+///
+/// `extend(tree, q_parent, p_parent, p_target)`: the tree's index lets the caller pull each
+/// tree's posture toward the other end. Goal-tree edges are executed in reverse; the caller's
+/// edge checks must be symmetric (joint-space straight motions are).
+#[allow(clippy::too_many_arguments)]
+pub fn workspace_rrt_connect<Q: Clone, G, R: rand::Rng>(
+    root: (Vec3, Q),
+    goal: (Vec3, Q),
+    params: &RrtParams,
+    deadline: Option<Instant>,
+    mut sample: impl FnMut(&mut R) -> Vec3,
+    mut extend: impl FnMut(usize, &Q, &Vec3, &Vec3) -> Result<(Vec3, Q), ExtendFailure>,
+    mut goal_test: impl FnMut(&Vec3, &Q) -> GoalCheck<G>,
+    mut link: impl FnMut(&Q, &Vec3, &Q, &Vec3) -> bool,
+    rng: &mut R,
+) -> ConnectResult<Q, G> {
+    let goal_position = goal.0;
+    let mut t = Trees {
+        nodes: [
+            vec![Node { position: root.0, q: root.1, parent: None }],
+            vec![Node { position: goal.0, q: goal.1, parent: None }],
+        ],
+        goal_blocked: vec![false],
+    };
+    let mut stats = RrtStats::default();
+    let done = |t: &Trees<Q>, stats: &mut RrtStats| stats.nodes = t.nodes[0].len() + t.nodes[1].len();
+    match goal_test(&t.nodes[0][0].position, &t.nodes[0][0].q) {
+        GoalCheck::Accepted(g) => {
+            done(&t, &mut stats);
+            return ConnectResult { found: Some(Found::Goal(trace(&t.nodes[0], 0), g)), stats, timed_out: false };
+        }
+        GoalCheck::Rejected => stats.goal_rejections += 1,
+        GoalCheck::Outside => {}
+    }
+    if link(&t.nodes[0][0].q, &root.0, &t.nodes[1][0].q, &goal_position) {
+        done(&t, &mut stats);
+        return ConnectResult { found: Some(Found::Linked(joined(&t, 0, 0))), stats, timed_out: false };
+    }
+    let step = params.step.max(1e-6);
+    let mut timed_out = false;
+    let no_skip: [bool; 0] = [];
+    while stats.iterations < params.max_iterations {
+        if deadline.is_some_and(|d| Instant::now() >= d) {
+            timed_out = true;
+            break;
+        }
+        let tree = stats.iterations % 2;
+        stats.iterations += 1;
+        let to_goal = rng.random::<f64>() < params.goal_bias;
+        let target = if to_goal { t.nodes[1 - tree][0].position } else { sample(rng) };
+        let memory = to_goal && params.goal_memory && tree == 0;
+        let skip: &[bool] = if memory { &t.goal_blocked } else { &no_skip };
+        let first = nearest(&t.nodes[tree], &target, skip);
+        if memory && t.goal_blocked[first] {
+            continue;
+        }
+        let mut near = first;
+        loop {
+            let from = t.nodes[tree][near].position;
+            let d = target - from;
+            let dist = d.norm();
+            if dist < 1e-9 {
+                break;
+            }
+            let to = if dist <= step { target } else { from + d * (step / dist) };
+            let (p, q) = match extend(tree, &t.nodes[tree][near].q, &from, &to) {
+                Ok(x) => x,
+                Err(e) => {
+                    count(&mut stats, e);
+                    if memory && near == first {
+                        t.goal_blocked[near] = true;
+                    }
+                    break;
+                }
+            };
+            t.nodes[tree].push(Node { position: p, q, parent: Some(near) });
+            if tree == 0 {
+                t.goal_blocked.push(false);
+            }
+            let k = t.nodes[tree].len() - 1;
+            if tree == 0 {
+                match goal_test(&p, &t.nodes[0][k].q) {
+                    GoalCheck::Accepted(g) => {
+                        done(&t, &mut stats);
+                        let path = trace(&t.nodes[0], k);
+                        return ConnectResult { found: Some(Found::Goal(path, g)), stats, timed_out: false };
+                    }
+                    GoalCheck::Rejected => stats.goal_rejections += 1,
+                    GoalCheck::Outside => {}
+                }
+            }
+            if let Some((a, b)) = offer(&mut t, tree, k, step, &mut extend, &mut link, &mut stats, deadline) {
+                done(&t, &mut stats);
+                return ConnectResult { found: Some(Found::Linked(joined(&t, a, b))), stats, timed_out: false };
+            }
+            if !(to_goal && params.greedy_goal) || dist <= step || deadline.is_some_and(|d| Instant::now() >= d) {
+                break;
+            }
+            near = k;
+        }
+    }
+    done(&t, &mut stats);
+    ConnectResult { found: None, stats, timed_out }
+}
+
+fn count(stats: &mut RrtStats, e: ExtendFailure) {
+    match e {
+        ExtendFailure::Ik => stats.ik_failures += 1,
+        ExtendFailure::Limits => stats.limit_failures += 1,
+        ExtendFailure::Collision => stats.collision_failures += 1,
+    }
+}
+
+/// Offers node `k` of tree `tree` to the other tree: its nearest node steps greedily toward the
+/// node, and after each step (and before the first) the pair is tried with `link`. Returns the
+/// linked (start-tree, goal-tree) node indices.
+#[allow(clippy::too_many_arguments)]
+fn offer<Q: Clone>(
+    t: &mut Trees<Q>,
+    tree: usize,
+    k: usize,
+    step: f64,
+    extend: &mut impl FnMut(usize, &Q, &Vec3, &Vec3) -> Result<(Vec3, Q), ExtendFailure>,
+    link: &mut impl FnMut(&Q, &Vec3, &Q, &Vec3) -> bool,
+    stats: &mut RrtStats,
+    deadline: Option<Instant>,
+) -> Option<(usize, usize)> {
+    let other = 1 - tree;
+    let target = t.nodes[tree][k].position;
+    let mut m = nearest(&t.nodes[other], &target, &[]);
+    let pair = |m: usize| if tree == 0 { (k, m) } else { (m, k) };
+    loop {
+        let (a, b) = pair(m);
+        let (na, nb) = (&t.nodes[0][a], &t.nodes[1][b]);
+        if link(&na.q, &na.position, &nb.q, &nb.position) {
+            return Some((a, b));
+        }
+        let from = t.nodes[other][m].position;
+        let d = target - from;
+        let dist = d.norm();
+        if dist <= step || deadline.is_some_and(|d| Instant::now() >= d) {
+            return None;
+        }
+        let to = from + d * (step / dist);
+        match extend(other, &t.nodes[other][m].q, &from, &to) {
+            Ok((p, q)) => {
+                t.nodes[other].push(Node { position: p, q, parent: Some(m) });
+                if other == 0 {
+                    t.goal_blocked.push(false);
+                }
+                m = t.nodes[other].len() - 1;
+            }
+            Err(e) => {
+                count(stats, e);
+                return None;
+            }
+        }
+    }
+}
+
+/// Start root → start node `a`, then goal node `b` → goal root.
+fn joined<Q: Clone>(t: &Trees<Q>, a: usize, b: usize) -> Vec<Node<Q>> {
+    let mut path = trace(&t.nodes[0], a);
+    let mut back = trace(&t.nodes[1], b);
+    back.reverse();
+    path.extend(back);
+    path
 }
 
 #[cfg(test)]
@@ -224,7 +456,7 @@ mod tests {
             Vec3::new(0.1, 0.1, 0.0),
             0u32,
             goal,
-            &RrtParams { step: 0.05, goal_bias: 0.1, max_iterations: 5000, greedy_goal: true },
+            &RrtParams { step: 0.05, goal_bias: 0.1, max_iterations: 5000, greedy_goal: true, goal_memory: true },
             None,
             |rng: &mut rand_chacha::ChaCha8Rng| Vec3::new(rng.random(), rng.random(), 0.0),
             |q, a, b| if crosses(a, b) { Err(ExtendFailure::Collision) } else { Ok((*b, q + 1)) },
@@ -260,5 +492,72 @@ mod tests {
         assert_eq!(r.stats.iterations, 50);
         assert!(r.stats.goal_rejections > 0);
         assert!(!r.timed_out);
+    }
+
+    /// The wall of the first test, grown from both ends: the trees meet through the gap, the
+    /// path runs from the start root to the goal root, and every edge (the link included)
+    /// keeps to the wall and the step.
+    #[test]
+    fn two_trees_link_around_a_wall() {
+        let crosses = |a: &Vec3, b: &Vec3| {
+            if (a.x - 0.5) * (b.x - 0.5) > 0.0 {
+                return false;
+            }
+            let t = (0.5 - a.x) / (b.x - a.x);
+            a.y + t * (b.y - a.y) <= 0.8
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (start, goal) = (Vec3::new(0.1, 0.1, 0.0), Vec3::new(0.9, 0.1, 0.0));
+        let mut links = 0;
+        let r = workspace_rrt_connect(
+            (start, (0usize, 0u32)),
+            (goal, (1usize, 0u32)),
+            &RrtParams { step: 0.05, goal_bias: 0.1, max_iterations: 5000, greedy_goal: true, goal_memory: true },
+            None,
+            |rng: &mut rand_chacha::ChaCha8Rng| Vec3::new(rng.random(), rng.random(), 0.0),
+            |tree, q: &(usize, u32), a, b| {
+                assert_eq!(tree, q.0, "each tree extends its own nodes");
+                if crosses(a, b) { Err(ExtendFailure::Collision) } else { Ok((*b, (tree, q.1 + 1))) }
+            },
+            |_, _| GoalCheck::<()>::Outside,
+            |qa, pa, qb, pb| {
+                assert_eq!((qa.0, qb.0), (0, 1), "links go from the start tree to the goal tree");
+                links += 1;
+                (pa - pb).norm() <= 0.05 && !crosses(pa, pb)
+            },
+            &mut rng,
+        );
+        let Some(Found::Linked(path)) = r.found else { panic!("no link: {:?}", r.stats) };
+        assert!(links > 0 && r.stats.collision_failures > 0);
+        assert_eq!(path[0].position, start);
+        assert_eq!(path[path.len() - 1].position, goal);
+        let switch = path.iter().position(|n| n.q.0 == 1).expect("goal-tree part");
+        assert!(path[switch..].iter().all(|n| n.q.0 == 1), "one link, then the goal tree");
+        for w in path.windows(2) {
+            assert!(!crosses(&w[0].position, &w[1].position));
+            assert!((w[1].position - w[0].position).norm() <= 0.05 + 1e-12);
+        }
+        assert!(path.iter().any(|n| n.position.y > 0.8), "went through the gap");
+    }
+
+    /// A goal test that accepts ends the two-tree search like the one-tree search.
+    #[test]
+    fn the_start_tree_still_ends_in_the_goal_region() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let goal = Vec3::new(0.5, 0.0, 0.0);
+        let r = workspace_rrt_connect(
+            (Vec3::zeros(), 0u32),
+            (goal, 0u32),
+            &RrtParams::default(),
+            None,
+            |rng: &mut rand_chacha::ChaCha8Rng| Vec3::new(rng.random(), rng.random(), 0.0),
+            |_, q, _, b| Ok((*b, q + 1)),
+            |p, _| if (p - goal).norm() < 0.2 { GoalCheck::Accepted(7) } else { GoalCheck::Outside },
+            |_, _, _, _| false,
+            &mut rng,
+        );
+        let Some(Found::Goal(path, g)) = r.found else { panic!("{:?}", r.stats) };
+        assert_eq!(g, 7);
+        assert!((path[path.len() - 1].position - goal).norm() < 0.2);
     }
 }
