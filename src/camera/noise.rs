@@ -99,7 +99,9 @@ pub struct KinectNoise {
 }
 
 /// The per-pixel surface terms of the last frame a [`KinectNoise`] read, kept between frames by
-/// [`KinectNoise::apply_with`] (a camera watching a mostly static table).
+/// [`KinectNoise::apply_with`] (a camera watching a mostly static table), and the scratch space
+/// of the per-frame work, so that a frame whose rows did not change allocates nothing but its
+/// output.
 #[derive(Debug, Clone, Default)]
 pub struct NoiseBuffers {
     /// The model the terms were computed with.
@@ -111,6 +113,73 @@ pub struct NoiseBuffers {
     lat: Vec<f32>,
     /// `[z, σz]` per pixel as a lateral source (`[0, 0]`: invalid or shadowed).
     src: Vec<[f32; 2]>,
+    /// The last clean frame with a one-pixel invalid border, rows of `width + 2`; invalid = 0.
+    pad: Vec<f32>,
+    /// Per row: the clean depth differs from the previous frame's.
+    changed: Vec<bool>,
+    /// Per row: the surface terms must be recomputed (the row or a neighbour row changed).
+    dirty: Vec<bool>,
+    /// The disparity quantiser of `model` (`None`: quantisation off).
+    quant: Option<Quantiser>,
+    /// Per column of a row: the lateral source pixel, and the axial deviate.
+    pick: Vec<u32>,
+    dev: Vec<f32>,
+}
+
+impl NoiseBuffers {
+    /// Takes `clean` (`width * height` pixels, both > 0) as the last frame of `model`: on `fresh`
+    /// every row is new and the buffers are sized to it, otherwise only the rows whose bits
+    /// differ from the previous frame are marked changed and copied. Then marks the dirty rows.
+    fn take_frame(&mut self, model: &KinectNoise, clean: &DepthImage, fresh: bool) {
+        let (w, h) = (clean.width, clean.height);
+        let pw = w + 2;
+        if fresh {
+            self.model = Some(*model);
+            self.width = w;
+            self.prev.clear();
+            self.prev.extend_from_slice(&clean.data);
+            self.lat.clear();
+            self.pad.clear();
+            self.lat.resize(w * h, 0.0);
+            self.pad.resize(pw * (h + 2), 0.0);
+            self.src.clear();
+            self.src.resize(w * h, [0.0; 2]);
+            self.changed.clear();
+            self.changed.resize(h, true);
+            self.quant = model.params.quantise.then(|| Quantiser::new(model));
+            self.pick.resize(w, 0);
+            self.dev.resize(w, 0.0);
+        } else {
+            self.changed.clear();
+            for (a, b) in clean.data.chunks_exact(w).zip(self.prev.chunks_exact_mut(w)) {
+                let differ = rows_differ(a, b);
+                if differ {
+                    b.copy_from_slice(a);
+                }
+                self.changed.push(differ);
+            }
+        }
+        let changed = &self.changed;
+        self.dirty.clear();
+        self.dirty.extend((0..h).map(|v| changed[v] || (v > 0 && changed[v - 1]) || (v + 1 < h && changed[v + 1])));
+        for (v, row) in clean.data.chunks_exact(w).enumerate() {
+            if changed[v] {
+                let dst = &mut self.pad[(v + 1) * pw + 1..(v + 1) * pw + 1 + w];
+                for (o, &z) in dst.iter_mut().zip(row) {
+                    *o = if z > 0.0 && z < f32::INFINITY { z } else { 0.0 };
+                }
+            }
+        }
+    }
+}
+
+/// Whether two rows of depth differ in any bit (NaN payloads and the sign of zero included).
+/// Branch-free per block of pixels, so that it vectorises; rows are compared every frame.
+fn rows_differ(a: &[f32], b: &[f32]) -> bool {
+    const BLOCK: usize = 32;
+    let (ca, cb) = (a.chunks(BLOCK), b.chunks(BLOCK));
+    a.len() != b.len()
+        || ca.zip(cb).any(|(x, y)| x.iter().zip(y).fold(0, |acc, (p, q)| acc | (p.to_bits() ^ q.to_bits())) != 0)
 }
 
 impl KinectNoise {
@@ -214,7 +283,16 @@ impl KinectNoise {
     /// σ, validity, shadow) of the previous frame, and only the rows whose clean depth changed,
     /// or whose neighbour rows changed (the normals look one pixel up and down), are recomputed.
     /// The output is bit for bit that of [`Self::apply`] with the same `rng`.
+    ///
+    /// The per-pixel loop runs on the widest vector unit the CPU has (AVX-512 or AVX2 on
+    /// x86-64, found at run time); every variant gives the same bits as the portable one.
     pub fn apply_with(&self, clean: &DepthImage, rng: &mut impl Rng, buf: &mut NoiseBuffers) -> DepthImage {
+        self.apply_on(clean, rng, buf, Kernel::best())
+    }
+
+    /// [`Self::apply_with`] with the per-pixel loop of `kernel` (a kernel the CPU lacks runs the
+    /// portable loop).
+    fn apply_on(&self, clean: &DepthImage, rng: &mut impl Rng, buf: &mut NoiseBuffers, kernel: Kernel) -> DepthImage {
         let (w, h) = (clean.width, clean.height);
         if clean.data.len() != w * h {
             return DepthImage::new(w, h);
@@ -224,29 +302,11 @@ impl KinectNoise {
         if w == 0 || h == 0 {
             return out;
         }
-        let mut fr = FrameRng(rng.next_u64());
+        let seed = rng.next_u64();
         let fresh = buf.prev.len() != w * h || buf.width != w || buf.model != Some(*self);
-        let mut dirty = vec![fresh; h];
-        if !fresh {
-            let changed: Vec<bool> = clean
-                .data
-                .chunks_exact(w)
-                .zip(buf.prev.chunks_exact(w))
-                .map(|(a, b)| a.iter().zip(b).any(|(x, y)| x.to_bits() != y.to_bits()))
-                .collect();
-            for v in 0..h {
-                dirty[v] = changed[v] || (v > 0 && changed[v - 1]) || (v + 1 < h && changed[v + 1]);
-            }
-        } else {
-            buf.lat = vec![0f32; w * h];
-            buf.src = vec![[0f32; 2]; w * h];
-            buf.width = w;
-            buf.model = Some(*self);
-        }
-        buf.prev.clear();
-        buf.prev.extend_from_slice(&clean.data);
-        let NoiseBuffers { lat, src, .. } = buf;
-        self.surface_terms(clean, lat, src, &dirty);
+        buf.take_frame(self, clean, fresh);
+        let NoiseBuffers { lat, src, pad, dirty, .. } = buf;
+        self.surface_terms(w, h, pad, lat, src, dirty);
         if p.shadow {
             for (v, row) in clean.data.chunks_exact(w).enumerate() {
                 if dirty[v] {
@@ -254,70 +314,32 @@ impl KinectNoise {
                 }
             }
         }
-        let (lat, src) = (&buf.lat, &buf.src);
-        let quant = p.quantise.then(|| Quantiser::new(self));
-        let (zmin, zmax) = (p.z_min_m as f32, p.z_max_m as f32);
-        let nq = normal_cells();
-        const M: u64 = (1 << NORMAL_BITS) - 1;
-        let (lateral, axial) = (p.lateral, p.axial);
-        let (wi, hi) = (w as i32, h as i32);
-        // per row: first the source pixel and the axial deviate of every pixel (independent
-        // chains of table loads and arithmetic), then the gathers, quantisation and stores
-        let mut pick = vec![0u32; w];
-        let mut dev = vec![0f32; w];
-        for v in 0..h {
-            let lat_row = &lat[v * w..(v + 1) * w];
-            for (u, ((kk, g), &s)) in pick.iter_mut().zip(dev.iter_mut()).zip(lat_row).enumerate() {
-                let r = fr.next_u64();
-                let k0 = (v * w + u) as u32;
-                // 1. lateral: sample a displaced neighbour of the clean frame
-                *kk = if lateral {
-                    let du = nq[(r & M) as usize] * s;
-                    let dv = nq[((r >> NORMAL_BITS) & M) as usize] * s;
-                    let uu = u as i32 + round_shift(du);
-                    let vv = v as i32 + round_shift(dv);
-                    let inside = (uu as u32) < wi as u32 && (vv as u32) < hi as u32;
-                    if inside { vv as u32 * w as u32 + uu as u32 } else { k0 }
-                } else {
-                    k0
-                };
-                *g = if axial { nq[((r >> (2 * NORMAL_BITS)) & M) as usize] } else { 0.0 };
-            }
-            let row = &mut out.data[v * w..(v + 1) * w];
-            for ((o, &kk), &g) in row.iter_mut().zip(&pick).zip(&dev) {
-                let [z, sig] = src[kk as usize];
-                // 2. axial, 3. disparity quantisation, 4. range
-                let zn = z + g * sig;
-                let zq = match &quant {
-                    Some(q) => q.apply(zn),
-                    None => zn,
-                };
-                if z > 0.0 && zq >= zmin && zq <= zmax {
-                    *o = zq;
-                }
-            }
-        }
+        let frame = Frame {
+            w,
+            h,
+            lat: &buf.lat,
+            src: &buf.src,
+            nq: normal_cells(),
+            quant: buf.quant.as_ref(),
+            zmin: p.z_min_m as f32,
+            zmax: p.z_max_m as f32,
+            lateral: p.lateral,
+            axial: p.axial,
+        };
+        frame.noise(kernel, seed, &mut buf.pick, &mut buf.dev, &mut out.data);
         out
     }
 
-    /// Per pixel of `d`: the lateral σ in pixels of `d` (from the normal-vs-axis angle of that
-    /// pixel) into `lat`, and `[z, σz]` of the pixel as a lateral source into `src` (`[0, 0]`
+    /// Per pixel of the `w`×`h` frame whose depth `pad` holds with a one-pixel invalid border
+    /// (rows of `w + 2`, invalid = 0): the lateral σ in pixels (from the normal-vs-axis angle of
+    /// that pixel) into `lat`, and `[z, σz]` of the pixel as a lateral source into `src` (`[0, 0]`
     /// where the depth is invalid or the incidence exceeds the limit; the shadow is applied
     /// separately). The same normals as [`Self::angles`], computed with cosines in f32. Only the
     /// rows `v` with `rows[v]` are written.
-    fn surface_terms(&self, d: &DepthImage, lat: &mut [f32], src: &mut [[f32; 2]], rows: &[bool]) {
+    fn surface_terms(&self, w: usize, h: usize, pad: &[f32], lat: &mut [f32], src: &mut [[f32; 2]], rows: &[bool]) {
         let k = &self.intrinsics;
         let p = &self.params;
-        let (w, h) = (d.width, d.height);
         let pw = w + 2;
-        // depth with a one-pixel invalid border; invalid = 0
-        let mut pad = vec![0f32; pw * (h + 2)];
-        for v in 0..h {
-            let dst = &mut pad[(v + 1) * pw + 1..(v + 1) * pw + 1 + w];
-            for (o, &z) in dst.iter_mut().zip(&d.data[v * w..(v + 1) * w]) {
-                *o = if z > 0.0 && z < f32::INFINITY { z } else { 0.0 };
-            }
-        }
         let (fx, fy) = (k.fx as f32, k.fy as f32);
         let (ifx, ify) = (1.0 / fx, 1.0 / fy);
         // xs[i] = normalised x of column i (i ≤ w: the right neighbour of the last column)
@@ -513,6 +535,7 @@ fn inverse_normal_cdf(p: f64) -> f64 {
 
 /// [`KinectNoise::quantise`] with the disparity → depth step tabulated, in f32 (the depth step
 /// is ≥ 0.7 mm over the valid range; f32 carries depth to 0.1 µm).
+#[derive(Debug, Clone)]
 struct Quantiser {
     /// `fb / step`: the disparity of depth z in steps is `fb_steps / z`.
     fb_steps: f32,
@@ -544,17 +567,387 @@ impl Quantiser {
 }
 
 /// SplitMix64 (Steele, Lea & Flood 2014): the per-frame generator of [`KinectNoise::apply`].
+/// Its state advances by a constant per output, so pixel `i` of a frame (row-major) gets the
+/// output of state `seed + (i + 1)·γ` and the vector kernels can start it anywhere.
 struct FrameRng(u64);
 
+/// The SplitMix64 state increment γ.
+const SPLITMIX_GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+/// The multipliers of the SplitMix64 output mix.
+const SPLITMIX_M1: u64 = 0xBF58_476D_1CE4_E5B9;
+const SPLITMIX_M2: u64 = 0x94D0_49BB_1331_11EB;
+
 impl FrameRng {
+    /// The generator whose next output is that of pixel `i` of the frame seeded with `seed`.
+    fn at(seed: u64, i: usize) -> Self {
+        Self(seed.wrapping_add((i as u64).wrapping_mul(SPLITMIX_GAMMA)))
+    }
+
     #[inline(always)]
     fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        self.0 = self.0.wrapping_add(SPLITMIX_GAMMA);
         let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z = (z ^ (z >> 30)).wrapping_mul(SPLITMIX_M1);
+        z = (z ^ (z >> 27)).wrapping_mul(SPLITMIX_M2);
         z ^ (z >> 31)
     }
+}
+
+/// One frame's inputs to the per-pixel loop of [`KinectNoise::apply_with`].
+struct Frame<'a> {
+    w: usize,
+    h: usize,
+    /// Lateral σ per pixel, `w * h`.
+    lat: &'a [f32],
+    /// `[z, σz]` per pixel as a lateral source, `w * h`.
+    src: &'a [[f32; 2]],
+    /// [`normal_cells`].
+    nq: &'a [f32],
+    quant: Option<&'a Quantiser>,
+    zmin: f32,
+    zmax: f32,
+    lateral: bool,
+    axial: bool,
+}
+
+/// An implementation of the per-pixel loop. [`Kernel::Scalar`] is the definition; the vector
+/// kernels do the same IEEE single operations in the same order in each lane (no fused
+/// multiply-add, which rounds once instead of twice) and reproduce the saturating float → int
+/// conversions of Rust's `as`, so they give the same bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+enum Kernel {
+    /// Portable Rust, one pixel after the other.
+    Scalar,
+    /// Eight pixels a step in 256-bit AVX2 registers (64-bit products of the generator from
+    /// 32-bit ones).
+    Avx2,
+    /// [`Kernel::Avx2`] with AVX-512's 64-bit lane products for the generator.
+    Avx512,
+}
+
+impl Kernel {
+    /// The fastest kernel this CPU runs.
+    fn best() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if x86::has_avx512() {
+                return Kernel::Avx512;
+            }
+            if x86::has_avx2() {
+                return Kernel::Avx2;
+            }
+        }
+        Kernel::Scalar
+    }
+}
+
+impl Frame<'_> {
+    /// The noisy frame into `out` (`w * h`, zeroed), with the generator seeded by `seed`;
+    /// `pick` and `dev` are scratch rows of at least `w`.
+    fn noise(&self, kernel: Kernel, seed: u64, pick: &mut [u32], dev: &mut [f32], out: &mut [f32]) {
+        let w = self.w;
+        for (v, row) in out.chunks_exact_mut(w).enumerate() {
+            #[cfg(target_arch = "x86_64")]
+            let done = x86::span(kernel, self, v, seed, row);
+            #[cfg(not(target_arch = "x86_64"))]
+            let done = {
+                let _ = kernel;
+                0
+            };
+            let mut fr = FrameRng::at(seed, v * w + done);
+            self.scalar_span(v, done, &mut fr, pick, dev, &mut row[done..]);
+        }
+    }
+
+    /// The portable loop over the pixels `u0..w` of row `v` into `out` (`w − u0`, zeroed),
+    /// drawing from `fr` in pixel order.
+    fn scalar_span(&self, v: usize, u0: usize, fr: &mut FrameRng, pick: &mut [u32], dev: &mut [f32], out: &mut [f32]) {
+        const M: u64 = (1 << NORMAL_BITS) - 1;
+        let (w, h, nq) = (self.w, self.h, self.nq);
+        let (wi, hi) = (w as i32, h as i32);
+        // first the source pixel and the axial deviate of every pixel (independent chains of
+        // table loads and arithmetic), then the gathers, quantisation and stores
+        let lat_row = &self.lat[v * w + u0..(v + 1) * w];
+        for (i, ((kk, g), &s)) in pick.iter_mut().zip(dev.iter_mut()).zip(lat_row).enumerate() {
+            let u = u0 + i;
+            let r = fr.next_u64();
+            let k0 = (v * w + u) as u32;
+            // 1. lateral: sample a displaced neighbour of the clean frame
+            *kk = if self.lateral {
+                let du = nq[(r & M) as usize] * s;
+                let dv = nq[((r >> NORMAL_BITS) & M) as usize] * s;
+                let uu = u as i32 + round_shift(du);
+                let vv = v as i32 + round_shift(dv);
+                let inside = (uu as u32) < wi as u32 && (vv as u32) < hi as u32;
+                if inside { vv as u32 * w as u32 + uu as u32 } else { k0 }
+            } else {
+                k0
+            };
+            *g = if self.axial { nq[((r >> (2 * NORMAL_BITS)) & M) as usize] } else { 0.0 };
+        }
+        for ((o, &kk), &g) in out.iter_mut().zip(&*pick).zip(&*dev) {
+            let [z, sig] = self.src[kk as usize];
+            // 2. axial, 3. disparity quantisation, 4. range
+            let zn = z + g * sig;
+            let zq = match self.quant {
+                Some(q) => q.apply(zn),
+                None => zn,
+            };
+            if z > 0.0 && zq >= self.zmin && zq <= self.zmax {
+                *o = zq;
+            }
+        }
+    }
+}
+
+/// The AVX2 and AVX-512 kernels of the per-pixel loop.
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::{Frame, Kernel, MAX_SHIFT_PX, NORMAL_BITS, SPLITMIX_GAMMA, SPLITMIX_M1, SPLITMIX_M2};
+    use std::arch::x86_64::*;
+
+    pub(super) fn has_avx2() -> bool {
+        is_x86_feature_detected!("avx2")
+    }
+
+    pub(super) fn has_avx512() -> bool {
+        has_avx2()
+            && is_x86_feature_detected!("avx512f")
+            && is_x86_feature_detected!("avx512dq")
+            && is_x86_feature_detected!("avx512vl")
+    }
+
+    /// Runs `kernel` over the leading multiple of 8 columns of row `v` of `f` into `out` (the row,
+    /// `w`), the generator seeded with `seed`; returns how many columns it did (0 for
+    /// [`Kernel::Scalar`], a kernel the CPU lacks, or a frame too large for 32-bit lane indices).
+    pub(super) fn span(kernel: Kernel, f: &Frame, v: usize, seed: u64, out: &mut [f32]) -> usize {
+        let w = f.w;
+        let n = w.saturating_mul(f.h);
+        let table_ok = f.quant.is_none_or(|q| !q.table.is_empty() && q.table.len() < 1 << 24);
+        let fits = n <= i32::MAX as usize
+            && v < f.h
+            && out.len() == w
+            && f.lat.len() == n
+            && f.src.len() == n
+            && f.nq.len() == 1 << NORMAL_BITS
+            && table_ok;
+        if !fits {
+            return 0;
+        }
+        let done = w / 8 * 8;
+        let first = seed.wrapping_add(((v * w + 1) as u64).wrapping_mul(SPLITMIX_GAMMA));
+        match kernel {
+            // SAFETY: the CPU has AVX2 (checked at run time)
+            Kernel::Avx2 if has_avx2() => unsafe { span_avx2(f, v, first, &mut out[..done]) },
+            // SAFETY: the CPU has AVX2, AVX-512F, AVX-512DQ and AVX-512VL (checked at run time)
+            Kernel::Avx512 if has_avx512() => unsafe { span_avx512(f, v, first, &mut out[..done]) },
+            _ => return 0,
+        }
+        done
+    }
+
+    /// `x·c` modulo 2⁶⁴ in each 64-bit lane, from three 32 × 32 → 64-bit products.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn mul64_avx2(x: __m256i, c: u64) -> __m256i {
+        let c_lo = _mm256_set1_epi64x(c as u32 as i64);
+        let c_hi = _mm256_set1_epi64x((c >> 32) as i64);
+        let ll = _mm256_mul_epu32(x, c_lo);
+        let hl = _mm256_mul_epu32(_mm256_srli_epi64::<32>(x), c_lo);
+        let lh = _mm256_mul_epu32(x, c_hi);
+        _mm256_add_epi64(ll, _mm256_slli_epi64::<32>(_mm256_add_epi64(hl, lh)))
+    }
+
+    /// The SplitMix64 output mix of each 64-bit lane.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn mix_avx2(z: __m256i) -> __m256i {
+        let z = mul64_avx2(_mm256_xor_si256(z, _mm256_srli_epi64::<30>(z)), SPLITMIX_M1);
+        let z = mul64_avx2(_mm256_xor_si256(z, _mm256_srli_epi64::<27>(z)), SPLITMIX_M2);
+        _mm256_xor_si256(z, _mm256_srli_epi64::<31>(z))
+    }
+
+    /// Eight consecutive generator outputs a step from two vectors of four states, as their low
+    /// and high 32-bit halves with lane j = pixel j.
+    struct Avx2Stream {
+        /// States of pixels 0, 1, 4, 5 of the step (the order the half-extraction puts back).
+        a: __m256i,
+        /// States of pixels 2, 3, 6, 7.
+        b: __m256i,
+    }
+
+    impl Avx2Stream {
+        /// The stream whose first pixel has generator state `s`.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn new(s: u64) -> Self {
+            let at = |j: u64| s.wrapping_add(j.wrapping_mul(SPLITMIX_GAMMA)) as i64;
+            Self { a: _mm256_set_epi64x(at(5), at(4), at(1), at(0)), b: _mm256_set_epi64x(at(7), at(6), at(3), at(2)) }
+        }
+
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        fn next8(&mut self) -> (__m256i, __m256i) {
+            let step = _mm256_set1_epi64x(SPLITMIX_GAMMA.wrapping_mul(8) as i64);
+            let (ra, rb) = (_mm256_castsi256_ps(mix_avx2(self.a)), _mm256_castsi256_ps(mix_avx2(self.b)));
+            self.a = _mm256_add_epi64(self.a, step);
+            self.b = _mm256_add_epi64(self.b, step);
+            // per 128-bit half: [a.q0, a.q1, b.q0, b.q1] of the low (high) 32-bit halves; a
+            // shuffle moves bits unchanged, whatever they are as floats
+            let lo = _mm256_shuffle_ps::<0b10_00_10_00>(ra, rb);
+            let hi = _mm256_shuffle_ps::<0b11_01_11_01>(ra, rb);
+            (_mm256_castps_si256(lo), _mm256_castps_si256(hi))
+        }
+    }
+
+    /// Eight consecutive generator outputs a step from one vector of eight states, multiplied
+    /// with AVX-512DQ's 64-bit lane product.
+    struct Avx512Stream {
+        s: __m512i,
+    }
+
+    impl Avx512Stream {
+        #[inline]
+        #[target_feature(enable = "avx512f")]
+        fn new(s: u64) -> Self {
+            let at = |j: u64| s.wrapping_add(j.wrapping_mul(SPLITMIX_GAMMA)) as i64;
+            Self { s: _mm512_set_epi64(at(7), at(6), at(5), at(4), at(3), at(2), at(1), at(0)) }
+        }
+
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512dq")]
+        fn next8(&mut self) -> (__m256i, __m256i) {
+            let z = self.s;
+            self.s = _mm512_add_epi64(z, _mm512_set1_epi64(SPLITMIX_GAMMA.wrapping_mul(8) as i64));
+            let m1 = _mm512_set1_epi64(SPLITMIX_M1 as i64);
+            let m2 = _mm512_set1_epi64(SPLITMIX_M2 as i64);
+            let z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64::<30>(z)), m1);
+            let z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64::<27>(z)), m2);
+            let z = _mm512_xor_si512(z, _mm512_srli_epi64::<31>(z));
+            (_mm512_cvtepi64_epi32(z), _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(z)))
+        }
+    }
+
+    /// [`super::round_shift`] in each lane: the clamp as `max(x, −16)` then `min(·, 16)` (x86's
+    /// max returns its second operand for NaN, so NaN becomes −16 and the shift −16, as Rust's
+    /// `NaN as i32 = 0` makes it), then a truncation of a value in [0.5, 32.5].
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn round_shift(x: __m256) -> __m256i {
+        let c = _mm256_min_ps(_mm256_max_ps(x, _mm256_set1_ps(-MAX_SHIFT_PX)), _mm256_set1_ps(MAX_SHIFT_PX));
+        let t = _mm256_cvttps_epi32(_mm256_add_ps(c, _mm256_set1_ps(MAX_SHIFT_PX + 0.5)));
+        _mm256_sub_epi32(t, _mm256_set1_epi32(MAX_SHIFT_PX as i32))
+    }
+
+    /// The vector kernel of one row with the generator `$stream`, under the CPU features
+    /// `$features`.
+    macro_rules! vector_span {
+        ($name:ident, $features:literal, $stream:ident) => {
+            /// Pixels `0..out.len()` of row `v` (`out.len()` a multiple of 8, at most `w`), the first
+            /// with generator state `first`; [`span`] has checked the sizes the loads rely on.
+            #[target_feature(enable = $features)]
+            fn $name(f: &Frame, v: usize, first: u64, out: &mut [f32]) {
+                const M: i32 = (1 << NORMAL_BITS) - 1;
+                let w = f.w;
+                assert!(v < f.h && out.len() <= w && f.lat.len() == w * f.h && f.src.len() == w * f.h);
+                assert!(f.nq.len() == 1 << NORMAL_BITS && w * f.h <= i32::MAX as usize);
+                let mask = _mm256_set1_epi32(M);
+                let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+                let (wv, hv, none) =
+                    (_mm256_set1_epi32(w as i32), _mm256_set1_epi32(f.h as i32), _mm256_set1_epi32(-1));
+                let vrow = _mm256_set1_epi32(v as i32);
+                let zero = _mm256_setzero_ps();
+                let (zmin, zmax) = (_mm256_set1_ps(f.zmin), _mm256_set1_ps(f.zmax));
+                let nq = f.nq.as_ptr();
+                let z_ptr = f.src.as_ptr().cast::<f32>();
+                let quant = f.quant.map(|q| {
+                    assert!(!q.table.is_empty() && q.table.len() < 1 << 24);
+                    (_mm256_set1_ps(q.fb_steps), q.table.as_ptr(), _mm256_set1_ps(q.table.len() as f32))
+                });
+                let mut st = $stream::new(first);
+                for (c, o) in out.chunks_exact_mut(8).enumerate() {
+                    let u = 8 * c;
+                    let i0 = v * w + u;
+                    let (lo, hi) = st.next8();
+                    let k0 = _mm256_add_epi32(_mm256_set1_epi32(i0 as i32), iota);
+                    // 1. lateral: the deviates of bits 0..12 and 12..24 scaled by σL
+                    let kk = if f.lateral {
+                        // SAFETY: i0 + 8 ≤ v·w + w ≤ lat.len()
+                        let s = unsafe { _mm256_loadu_ps(f.lat.as_ptr().add(i0)) };
+                        // SAFETY: the indices are masked to 0..2^NORMAL_BITS = nq.len()
+                        let (n0, n1) = unsafe {
+                            let n0 = _mm256_i32gather_ps::<4>(nq, _mm256_and_si256(lo, mask));
+                            (n0, _mm256_i32gather_ps::<4>(nq, _mm256_and_si256(_mm256_srli_epi32::<12>(lo), mask)))
+                        };
+                        let uu = _mm256_add_epi32(
+                            _mm256_add_epi32(_mm256_set1_epi32(u as i32), iota),
+                            round_shift(_mm256_mul_ps(n0, s)),
+                        );
+                        let vv = _mm256_add_epi32(vrow, round_shift(_mm256_mul_ps(n1, s)));
+                        // 0 ≤ uu < w and 0 ≤ vv < h (w, h ≤ i32::MAX)
+                        let inside_u = _mm256_and_si256(_mm256_cmpgt_epi32(wv, uu), _mm256_cmpgt_epi32(uu, none));
+                        let inside_v = _mm256_and_si256(_mm256_cmpgt_epi32(hv, vv), _mm256_cmpgt_epi32(vv, none));
+                        let shifted = _mm256_add_epi32(_mm256_mullo_epi32(vv, wv), uu);
+                        _mm256_blendv_epi8(k0, shifted, _mm256_and_si256(inside_u, inside_v))
+                    } else {
+                        k0
+                    };
+                    let g = if f.axial {
+                        // bits 24..36 straddle the halves
+                        let i2 = _mm256_and_si256(
+                            _mm256_or_si256(_mm256_srli_epi32::<24>(lo), _mm256_slli_epi32::<8>(hi)),
+                            mask,
+                        );
+                        // SAFETY: masked to 0..nq.len()
+                        unsafe { _mm256_i32gather_ps::<4>(nq, i2) }
+                    } else {
+                        zero
+                    };
+                    // SAFETY: every lane of kk is a pixel index in 0..w·h = src.len(), and the
+                    // pair [z, σz] of pixel k lies at floats 2k and 2k + 1
+                    let (z, sig) =
+                        unsafe { (_mm256_i32gather_ps::<8>(z_ptr, kk), _mm256_i32gather_ps::<8>(z_ptr.add(1), kk)) };
+                    // 2. axial
+                    let zn = _mm256_add_ps(z, _mm256_mul_ps(g, sig));
+                    // 3. disparity quantisation (Quantiser::apply)
+                    let zq = match quant {
+                        Some((fb_steps, table, len)) => {
+                            let pos = _mm256_cmp_ps::<_CMP_GT_OQ>(zn, zero);
+                            let t = _mm256_add_ps(_mm256_div_ps(fb_steps, zn), _mm256_set1_ps(0.5));
+                            // `t as usize` < len: t < len, or t NaN (→ 0)
+                            let in_table = _mm256_cmp_ps::<_CMP_NGE_UQ>(t, len);
+                            // t ≤ 0 and NaN → 0, as `as usize` saturates; the others in [0, len)
+                            let ti = _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(t, zero), in_table), t);
+                            // SAFETY: 0 ≤ ti < len = table.len(), so its truncation indexes the table
+                            let mut zq = unsafe { _mm256_i32gather_ps::<4>(table, _mm256_cvttps_epi32(ti)) };
+                            let beyond = _mm256_andnot_ps(in_table, pos);
+                            if _mm256_movemask_ps(beyond) != 0 {
+                                // `fb_steps / q as f32` with q = `t as usize`: t ≥ len here; q
+                                // is t's truncation (a float already) below 2⁶⁴, and usize::MAX,
+                                // which rounds to 2⁶⁴, from there on (∞ included)
+                                let q = _mm256_round_ps::<{ _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC }>(t);
+                                let q = _mm256_min_ps(q, _mm256_set1_ps(18_446_744_073_709_551_616.0));
+                                zq = _mm256_blendv_ps(zq, _mm256_div_ps(fb_steps, q), beyond);
+                            }
+                            _mm256_and_ps(pos, zq)
+                        }
+                        None => zn,
+                    };
+                    // 4. range
+                    let keep = _mm256_and_ps(
+                        _mm256_cmp_ps::<_CMP_GT_OQ>(z, zero),
+                        _mm256_and_ps(_mm256_cmp_ps::<_CMP_GE_OQ>(zq, zmin), _mm256_cmp_ps::<_CMP_LE_OQ>(zq, zmax)),
+                    );
+                    // SAFETY: o is a chunk of 8 floats
+                    unsafe { _mm256_storeu_ps(o.as_mut_ptr(), _mm256_and_ps(keep, zq)) };
+                }
+            }
+        };
+    }
+
+    vector_span!(span_avx2, "avx2", Avx2Stream);
+    vector_span!(span_avx512, "avx2,avx512f,avx512dq,avx512vl", Avx512Stream);
 }
 
 #[cfg(test)]
@@ -729,8 +1122,10 @@ mod tests {
         let n = KinectNoise::new(KinectNoiseParams::default(), k);
         let d = busy_scene();
         let reference = n.angles(&d);
-        let (mut lat, mut src) = (vec![0f32; d.data.len()], vec![[0f32; 2]; d.data.len()]);
-        n.surface_terms(&d, &mut lat, &mut src, &vec![true; d.height]);
+        let mut buf = NoiseBuffers::default();
+        buf.take_frame(&n, &d, true);
+        n.surface_terms(d.width, d.height, &buf.pad, &mut buf.lat, &mut buf.src, &buf.dirty);
+        let (lat, src) = (&buf.lat, &buf.src);
         let scale = k.fx / KINECT_DEPTH_FOCAL_640;
         let max_inc = 80f64.to_radians();
         let (mut grazing, mut tilted) = (0, 0);
@@ -840,5 +1235,463 @@ mod tests {
         let a = n.apply(&plane(1.3), &mut rand_chacha::ChaCha8Rng::seed_from_u64(9));
         let b = n.apply(&plane(1.3), &mut rand_chacha::ChaCha8Rng::seed_from_u64(9));
         assert_eq!(a, b);
+    }
+
+    /// The kernels this CPU runs (the scalar one everywhere).
+    fn kernels() -> Vec<Kernel> {
+        let mut k = vec![Kernel::Scalar];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if x86::has_avx2() {
+                k.push(Kernel::Avx2);
+            }
+            if x86::has_avx512() {
+                k.push(Kernel::Avx512);
+            }
+        }
+        k
+    }
+
+    /// Depths no renderer gives but a frame may hold, and the edges of the valid range.
+    const ODD_DEPTHS: [f32; 20] = [
+        0.0,
+        -0.0,
+        f32::NAN,
+        -f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        -1.0,
+        f32::MAX,
+        f32::MIN_POSITIVE,
+        1e-45,
+        1e-30,
+        1e-3,
+        0.1,
+        0.3,
+        0.499_999,
+        0.5,
+        4.0,
+        4.000_001,
+        100.0,
+        1e30,
+    ];
+
+    /// A `w`×`h` frame: a tilted plane with a step, boxes in front, and ~4 % odd depths.
+    fn synthetic(w: usize, h: usize, rng: &mut rand_chacha::ChaCha8Rng) -> DepthImage {
+        let z0 = rng.random_range(0.3f32..4.5);
+        let (gu, gv) = (rng.random_range(-0.02f32..0.02), rng.random_range(-0.02f32..0.02));
+        let step = (rng.random_range(0..w), rng.random_range(-0.5f32..0.5));
+        let boxes: Vec<_> = (0..3)
+            .map(|_| {
+                let (u0, v0) = (rng.random_range(0..w), rng.random_range(0..h));
+                (
+                    u0..u0 + rng.random_range(1..=w / 2 + 1),
+                    v0..v0 + rng.random_range(1..=h / 2 + 1),
+                    rng.random_range(0.4f32..3.0),
+                )
+            })
+            .collect();
+        let mut d = DepthImage::new(w, h);
+        for v in 0..h {
+            for u in 0..w {
+                let mut z = z0 + gu * u as f32 + gv * v as f32 + if u >= step.0 { step.1 } else { 0.0 };
+                for (us, vs, zb) in &boxes {
+                    if us.contains(&u) && vs.contains(&v) {
+                        z = z.min(*zb);
+                    }
+                }
+                if rng.random_range(0..25) == 0 {
+                    z = ODD_DEPTHS[rng.random_range(0..ODD_DEPTHS.len())];
+                }
+                d.data[v * w + u] = z;
+            }
+        }
+        d
+    }
+
+    /// The next frame of a sequence: unchanged, a few rows touched (new depths, odd depths, or
+    /// only the bits of a NaN or a zero's sign), or a new frame.
+    fn next_frame(d: &DepthImage, rng: &mut rand_chacha::ChaCha8Rng) -> DepthImage {
+        let (w, h) = (d.width, d.height);
+        let mut e = d.clone();
+        match rng.random_range(0..6) {
+            0 => {}
+            1 => return synthetic(w, h, rng),
+            2 => {
+                let (u, v) = (rng.random_range(0..w), rng.random_range(0..h));
+                let z = &mut e.data[v * w + u];
+                *z = if z.is_nan() { f32::from_bits(z.to_bits() ^ 1) } else { f32::from_bits(z.to_bits() ^ (1 << 31)) };
+            }
+            _ => {
+                for _ in 0..rng.random_range(1..4) {
+                    let v = rng.random_range(0..h);
+                    for u in rng.random_range(0..w)..w {
+                        let z = &mut e.data[v * w + u];
+                        *z = if rng.random_range(0..4) == 0 {
+                            ODD_DEPTHS[rng.random_range(0..ODD_DEPTHS.len())]
+                        } else {
+                            *z + rng.random_range(-0.05f32..0.05)
+                        };
+                    }
+                }
+            }
+        }
+        e
+    }
+
+    /// Runs `frames` through the reference and through every kernel (each with buffers kept
+    /// across the frames, as a camera stream does) and asserts equal bits, pixel for pixel.
+    fn assert_kernels_match(n: &KinectNoise, frames: &[DepthImage], seed: u64, what: &str) {
+        let mut want = Vec::new();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut rb = reference::Buffers::default();
+        for d in frames {
+            want.push(reference::apply_with(n, d, &mut rng, &mut rb));
+        }
+        for kernel in kernels() {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut buf = NoiseBuffers::default();
+            for (f, (d, want)) in frames.iter().zip(&want).enumerate() {
+                let got = n.apply_on(d, &mut rng, &mut buf, kernel);
+                assert_eq!((got.width, got.height), (want.width, want.height));
+                let bad: Vec<_> =
+                    (0..want.data.len()).filter(|&i| got.data[i].to_bits() != want.data[i].to_bits()).collect();
+                assert!(
+                    bad.is_empty(),
+                    "{what}, seed {seed}, frame {f}, {kernel:?}: {} pixels differ, first {:?}: {} vs {}",
+                    bad.len(),
+                    bad.first(),
+                    got.data[bad[0]],
+                    want.data[bad[0]]
+                );
+            }
+        }
+    }
+
+    /// Parameter sets that take every branch of the per-pixel loop, including quantiser tables
+    /// that are empty but for 0, steps that send most depths past the table, and NaN steps.
+    fn odd_params() -> Vec<KinectNoiseParams> {
+        let d = KinectNoiseParams::default();
+        vec![
+            d,
+            KinectNoiseParams { lateral: false, ..d },
+            KinectNoiseParams { axial: false, ..d },
+            KinectNoiseParams { quantise: false, ..d },
+            KinectNoiseParams { shadow: false, ..d },
+            KinectNoiseParams { lateral: false, axial: false, quantise: false, shadow: false, ..d },
+            KinectNoiseParams { z_min_m: 0.0, z_max_m: f64::INFINITY, max_incidence_deg: 90.0, ..d },
+            KinectNoiseParams { z_min_m: -1.0, quantise: false, max_incidence_deg: -1.0, ..d },
+            KinectNoiseParams { disparity_step_px: 2.0, z_min_m: 5.0, z_max_m: 1e9, ..d },
+            KinectNoiseParams { disparity_step_px: -0.125, z_min_m: -10.0, ..d },
+            KinectNoiseParams { disparity_step_px: 0.0, z_max_m: f64::INFINITY, ..d },
+            KinectNoiseParams { disparity_step_px: f64::NAN, z_min_m: 0.0, ..d },
+            KinectNoiseParams { baseline_m: 0.0, z_min_m: 0.0, ..d },
+        ]
+    }
+
+    #[test]
+    fn kernels_match_the_reference_on_full_frames() {
+        // the camera's frame size: the busy scene and synthetic frames with odd depths, in
+        // sequences where rows change, stay, or change only in bits that compare equal
+        let k = kinect_depth_intrinsics();
+        let n = KinectNoise::new(KinectNoiseParams::default(), k);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(77);
+        let mut frames = vec![busy_scene()];
+        for _ in 0..7 {
+            let next = next_frame(&frames[frames.len() - 1], &mut rng);
+            frames.push(next);
+        }
+        frames.push(synthetic(k.width, k.height, &mut rng));
+        frames.push(next_frame(&frames[frames.len() - 1], &mut rng));
+        for seed in [1, 2, 0xDEAD_BEEF] {
+            assert_kernels_match(&n, &frames, seed, "320×240");
+        }
+    }
+
+    #[test]
+    fn kernels_match_the_reference_on_odd_sizes_and_parameters() {
+        let sizes = [
+            (1, 1),
+            (3, 2),
+            (2, 3),
+            (7, 1),
+            (1, 9),
+            (8, 1),
+            (8, 8),
+            (9, 4),
+            (13, 7),
+            (16, 3),
+            (17, 16),
+            (33, 5),
+            (40, 30),
+        ];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for (i, p) in odd_params().into_iter().enumerate() {
+            for &(w, h) in &sizes {
+                // a long focal length makes σL several pixels, so shifts leave the frame and
+                // reach the ±16-px clamp
+                for focal in [287.9, 5000.0] {
+                    let n = KinectNoise::new(p, Intrinsics::centred(w, h, focal));
+                    let mut frames = vec![synthetic(w, h, &mut rng)];
+                    for _ in 0..5 {
+                        let next = next_frame(&frames[frames.len() - 1], &mut rng);
+                        frames.push(next);
+                    }
+                    for seed in [i as u64, u64::MAX - i as u64] {
+                        assert_kernels_match(&n, &frames, seed, &format!("params {i}, {w}×{h}, f {focal}"));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn kernels_match_scalar_on_arbitrary_surface_terms() {
+        // terms no clean frame yields (NaN, infinite, negative and huge σ and depths) straight
+        // into the per-pixel loop, with each quantiser
+        let odd = [
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.0,
+            -0.0,
+            -3.0,
+            1e-40,
+            1e-30,
+            f32::MAX,
+            1e20,
+            40.0,
+        ];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let pick = |rng: &mut rand_chacha::ChaCha8Rng, lo: f32, hi: f32| {
+            if rng.random_range(0..6) == 0 { odd[rng.random_range(0..odd.len())] } else { rng.random_range(lo..hi) }
+        };
+        for (i, p) in odd_params().into_iter().enumerate() {
+            let n = KinectNoise::new(p, kinect_depth_intrinsics());
+            let quant = p.quantise.then(|| Quantiser::new(&n));
+            for (w, h) in [(1, 1), (5, 3), (8, 2), (31, 9), (64, 4)] {
+                let lat: Vec<f32> = (0..w * h).map(|_| pick(&mut rng, 0.0, 20.0)).collect();
+                let src: Vec<[f32; 2]> =
+                    (0..w * h).map(|_| [pick(&mut rng, -0.5, 5.0), pick(&mut rng, 0.0, 0.5)]).collect();
+                let frame = Frame {
+                    w,
+                    h,
+                    lat: &lat,
+                    src: &src,
+                    nq: normal_cells(),
+                    quant: quant.as_ref(),
+                    zmin: p.z_min_m as f32,
+                    zmax: p.z_max_m as f32,
+                    lateral: p.lateral,
+                    axial: p.axial,
+                };
+                let run = |kernel: Kernel, seed: u64| {
+                    let mut out = vec![0f32; w * h];
+                    frame.noise(kernel, seed, &mut vec![0; w], &mut vec![0.0; w], &mut out);
+                    out
+                };
+                for seed in [3, 1 << 63, i as u64 * 0x1234_5678_9ABC] {
+                    let want = run(Kernel::Scalar, seed);
+                    for kernel in kernels() {
+                        let got = run(kernel, seed);
+                        let same = got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits());
+                        assert!(same, "params {i}, {w}×{h}, seed {seed}, {kernel:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn scalar_kernel_is_the_splitmix_stream_in_pixel_order() {
+        // the vector kernels start the generator at any pixel: FrameRng::at(seed, i) must be
+        // the state after i draws
+        let mut fr = FrameRng(42);
+        for i in 0..100 {
+            let mut at = FrameRng::at(42, i);
+            assert_eq!(at.next_u64(), fr.next_u64(), "pixel {i}");
+        }
+    }
+
+    /// The per-frame noise as first written (one pass per frame, scalar, fresh buffers each
+    /// frame), kept verbatim as the definition the optimised paths must reproduce bit for bit.
+    mod reference {
+        use super::super::*;
+
+        /// The terms kept between frames.
+        #[derive(Default)]
+        pub(super) struct Buffers {
+            model: Option<KinectNoise>,
+            width: usize,
+            prev: Vec<f32>,
+            lat: Vec<f32>,
+            src: Vec<[f32; 2]>,
+        }
+
+        pub(super) fn apply_with(
+            n: &KinectNoise,
+            clean: &DepthImage,
+            rng: &mut impl Rng,
+            buf: &mut Buffers,
+        ) -> DepthImage {
+            let (w, h) = (clean.width, clean.height);
+            if clean.data.len() != w * h {
+                return DepthImage::new(w, h);
+            }
+            let p = &n.params;
+            let mut out = DepthImage::new(w, h);
+            if w == 0 || h == 0 {
+                return out;
+            }
+            let mut fr = FrameRng(rng.next_u64());
+            let fresh = buf.prev.len() != w * h || buf.width != w || buf.model != Some(*n);
+            let mut dirty = vec![fresh; h];
+            if !fresh {
+                let changed: Vec<bool> = clean
+                    .data
+                    .chunks_exact(w)
+                    .zip(buf.prev.chunks_exact(w))
+                    .map(|(a, b)| a.iter().zip(b).any(|(x, y)| x.to_bits() != y.to_bits()))
+                    .collect();
+                for v in 0..h {
+                    dirty[v] = changed[v] || (v > 0 && changed[v - 1]) || (v + 1 < h && changed[v + 1]);
+                }
+            } else {
+                buf.lat = vec![0f32; w * h];
+                buf.src = vec![[0f32; 2]; w * h];
+                buf.width = w;
+                buf.model = Some(*n);
+            }
+            buf.prev.clear();
+            buf.prev.extend_from_slice(&clean.data);
+            let Buffers { lat, src, .. } = buf;
+            surface_terms(n, clean, lat, src, &dirty);
+            if p.shadow {
+                for (v, row) in clean.data.chunks_exact(w).enumerate() {
+                    if dirty[v] {
+                        n.shadow_row(row, |u| src[v * w + u] = [0.0, 0.0]);
+                    }
+                }
+            }
+            let (lat, src) = (&buf.lat, &buf.src);
+            let quant = p.quantise.then(|| Quantiser::new(n));
+            let (zmin, zmax) = (p.z_min_m as f32, p.z_max_m as f32);
+            let nq = normal_cells();
+            const M: u64 = (1 << NORMAL_BITS) - 1;
+            let (lateral, axial) = (p.lateral, p.axial);
+            let (wi, hi) = (w as i32, h as i32);
+            // per row: first the source pixel and the axial deviate of every pixel (independent
+            // chains of table loads and arithmetic), then the gathers, quantisation and stores
+            let mut pick = vec![0u32; w];
+            let mut dev = vec![0f32; w];
+            for v in 0..h {
+                let lat_row = &lat[v * w..(v + 1) * w];
+                for (u, ((kk, g), &s)) in pick.iter_mut().zip(dev.iter_mut()).zip(lat_row).enumerate() {
+                    let r = fr.next_u64();
+                    let k0 = (v * w + u) as u32;
+                    // 1. lateral: sample a displaced neighbour of the clean frame
+                    *kk = if lateral {
+                        let du = nq[(r & M) as usize] * s;
+                        let dv = nq[((r >> NORMAL_BITS) & M) as usize] * s;
+                        let uu = u as i32 + round_shift(du);
+                        let vv = v as i32 + round_shift(dv);
+                        let inside = (uu as u32) < wi as u32 && (vv as u32) < hi as u32;
+                        if inside { vv as u32 * w as u32 + uu as u32 } else { k0 }
+                    } else {
+                        k0
+                    };
+                    *g = if axial { nq[((r >> (2 * NORMAL_BITS)) & M) as usize] } else { 0.0 };
+                }
+                let row = &mut out.data[v * w..(v + 1) * w];
+                for ((o, &kk), &g) in row.iter_mut().zip(&pick).zip(&dev) {
+                    let [z, sig] = src[kk as usize];
+                    // 2. axial, 3. disparity quantisation, 4. range
+                    let zn = z + g * sig;
+                    let zq = match &quant {
+                        Some(q) => q.apply(zn),
+                        None => zn,
+                    };
+                    if z > 0.0 && zq >= zmin && zq <= zmax {
+                        *o = zq;
+                    }
+                }
+            }
+            out
+        }
+
+        /// Per pixel of `d`: the lateral σ in pixels of `d` (from the normal-vs-axis angle of that
+        /// pixel) into `lat`, and `[z, σz]` of the pixel as a lateral source into `src` (`[0, 0]`
+        /// where the depth is invalid or the incidence exceeds the limit; the shadow is applied
+        /// separately). The same normals as [`Self::angles`], computed with cosines in f32. Only the
+        /// rows `v` with `rows[v]` are written.
+        fn surface_terms(n: &KinectNoise, d: &DepthImage, lat: &mut [f32], src: &mut [[f32; 2]], rows: &[bool]) {
+            let k = &n.intrinsics;
+            let p = &n.params;
+            let (w, h) = (d.width, d.height);
+            let pw = w + 2;
+            // depth with a one-pixel invalid border; invalid = 0
+            let mut pad = vec![0f32; pw * (h + 2)];
+            for v in 0..h {
+                let dst = &mut pad[(v + 1) * pw + 1..(v + 1) * pw + 1 + w];
+                for (o, &z) in dst.iter_mut().zip(&d.data[v * w..(v + 1) * w]) {
+                    *o = if z > 0.0 && z < f32::INFINITY { z } else { 0.0 };
+                }
+            }
+            let (fx, fy) = (k.fx as f32, k.fy as f32);
+            let (ifx, ify) = (1.0 / fx, 1.0 / fy);
+            // xs[i] = normalised x of column i (i ≤ w: the right neighbour of the last column)
+            let xs: Vec<f32> = (0..=w).map(|i| ((i as f64 - k.cx) / k.fx) as f32).collect();
+            let lat_scale = (k.fx / KINECT_DEPTH_FOCAL_640) as f32;
+            let max_inc = p.max_incidence_deg.to_radians();
+            // invalid iff |cos incidence| < cos_min (acos is decreasing on [0, 1])
+            let cos_min = if max_inc >= std::f64::consts::FRAC_PI_2 {
+                -1.0
+            } else if max_inc < 0.0 {
+                2.0
+            } else {
+                max_inc.cos() as f32
+            };
+            for v in (0..h).filter(|&v| rows.get(v).copied().unwrap_or(false)) {
+                let yv = ((v as f64 - k.cy) / k.fy) as f32;
+                let y_dn = ((v as f64 + 1.0 - k.cy) / k.fy) as f32;
+                let up = &pad[v * pw + 1..v * pw + 1 + w];
+                let mid = &pad[(v + 1) * pw..(v + 1) * pw + pw];
+                let dn = &pad[(v + 2) * pw + 1..(v + 2) * pw + 1 + w];
+                let (zl_row, zc_row, zr_row) = (&mid[..w], &mid[1..w + 1], &mid[2..w + 2]);
+                let (x_row, xr_row) = (&xs[..w], &xs[1..w + 1]);
+                let lat_row = &mut lat[v * w..(v + 1) * w];
+                let src_row = &mut src[v * w..(v + 1) * w];
+                for u in 0..w {
+                    let (z, zl, zr, zu, zd) = (zc_row[u], zl_row[u], zr_row[u], up[u], dn[u]);
+                    let (xn, xr) = (x_row[u], xr_row[u]);
+                    // one-sided differences toward the neighbour with the smaller depth jump
+                    let right = zr > 0.0 && (!(zl > 0.0) || (zr - z).abs() <= (zl - z).abs());
+                    let down = zd > 0.0 && (!(zu > 0.0) || (zd - z).abs() <= (zu - z).abs());
+                    let has = z > 0.0 && (zr > 0.0 || zl > 0.0) && (zd > 0.0 || zu > 0.0);
+                    // tu = p(a) − p(b) along u with (a, b) = (right, centre) or (centre, left):
+                    // (xa·Δ + zb/fx, y·Δ, Δ), Δ = za − zb; tv likewise along v
+                    let (du, xa, zbu) = if right { (zr - z, xr, z) } else { (z - zl, xn, zl) };
+                    let (dv, ya, zbv) = if down { (zd - z, y_dn, z) } else { (z - zu, yv, zu) };
+                    let tu = [xa * du + zbu * ifx, yv * du, du];
+                    let tv = [xn * dv, ya * dv + zbv * ify, dv];
+                    let n =
+                        [tu[1] * tv[2] - tu[2] * tv[1], tu[2] * tv[0] - tu[0] * tv[2], tu[0] * tv[1] - tu[1] * tv[0]];
+                    let nn2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+                    let ok = has && nn2 > 0.0;
+                    let inv_n = 1.0 / nn2.sqrt();
+                    let ray_dot = (n[0] * xn + n[1] * yv + n[2]).abs();
+                    let inv_ray = 1.0 / (xn * xn + yv * yv + 1.0).sqrt();
+                    let c_axis = if ok { (n[2].abs() * inv_n).min(1.0) } else { 1.0 };
+                    let c_inc = if ok { (ray_dot * inv_n * inv_ray).min(1.0) } else { 1.0 };
+                    let g = theta_ratio(c_axis);
+                    lat_row[u] = (0.8 + 0.035 * g) * lat_scale;
+                    let zs = z.max(1e-3);
+                    let sig = 0.0012 + 0.0019 * (z - 0.4) * (z - 0.4) + 0.0001 / zs.sqrt() * g * g;
+                    let valid = z > 0.0 && !(c_inc < cos_min);
+                    src_row[u] = if valid { [z, sig] } else { [0.0, 0.0] };
+                }
+            }
+        }
     }
 }
