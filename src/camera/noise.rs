@@ -649,7 +649,7 @@ impl Frame<'_> {
         let w = self.w;
         for (v, row) in out.chunks_exact_mut(w).enumerate() {
             #[cfg(target_arch = "x86_64")]
-            let done = x86::span(kernel, self, v, seed, row);
+            let done = x86::span(kernel, self, v, seed, row, pick, dev);
             #[cfg(not(target_arch = "x86_64"))]
             let done = {
                 let _ = kernel;
@@ -719,15 +719,25 @@ mod x86 {
     }
 
     /// Runs `kernel` over the leading multiple of 8 columns of row `v` of `f` into `out` (the row,
-    /// `w`), the generator seeded with `seed`; returns how many columns it did (0 for
+    /// `w`), the generator seeded with `seed`, `pick` and `dev` scratch of at least `w`; returns how many columns it did (0 for
     /// [`Kernel::Scalar`], a kernel the CPU lacks, or a frame too large for 32-bit lane indices).
-    pub(super) fn span(kernel: Kernel, f: &Frame, v: usize, seed: u64, out: &mut [f32]) -> usize {
+    pub(super) fn span(
+        kernel: Kernel,
+        f: &Frame,
+        v: usize,
+        seed: u64,
+        out: &mut [f32],
+        pick: &mut [u32],
+        dev: &mut [f32],
+    ) -> usize {
         let w = f.w;
         let n = w.saturating_mul(f.h);
         let table_ok = f.quant.is_none_or(|q| !q.table.is_empty() && q.table.len() < 1 << 24);
         let fits = n <= i32::MAX as usize
             && v < f.h
             && out.len() == w
+            && pick.len() >= w
+            && dev.len() >= w
             && f.lat.len() == n
             && f.src.len() == n
             && f.nq.len() == 1 << NORMAL_BITS
@@ -739,9 +749,9 @@ mod x86 {
         let first = seed.wrapping_add(((v * w + 1) as u64).wrapping_mul(SPLITMIX_GAMMA));
         match kernel {
             // SAFETY: the CPU has AVX2 (checked at run time)
-            Kernel::Avx2 if has_avx2() => unsafe { span_avx2(f, v, first, &mut out[..done]) },
+            Kernel::Avx2 if has_avx2() => unsafe { span_avx2(f, v, first, &mut out[..done], pick, dev) },
             // SAFETY: the CPU has AVX2, AVX-512F, AVX-512DQ and AVX-512VL (checked at run time)
-            Kernel::Avx512 if has_avx512() => unsafe { span_avx512(f, v, first, &mut out[..done]) },
+            Kernel::Avx512 if has_avx512() => unsafe { span_avx512(f, v, first, &mut out[..done], pick, dev) },
             _ => return 0,
         }
         done
@@ -840,14 +850,50 @@ mod x86 {
         _mm256_sub_epi32(t, _mm256_set1_epi32(MAX_SHIFT_PX as i32))
     }
 
-    /// The vector kernel of one row with the generator `$stream`, under the CPU features
-    /// `$features`.
+    /// `[z, σz]` of the eight pixels `kk` as a vector of z and one of σz, from 64-bit gathers
+    /// of the pairs (half the element loads of gathering z and σz apart).
+    ///
+    /// # Safety
+    /// Every lane of `kk` indexes `src`: `0 ≤ k < src.len()`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn gather_src_avx2(src: *const [f32; 2], kk: __m256i) -> (__m256, __m256) {
+        let base = src.cast::<i64>();
+        // SAFETY: the caller's
+        let (a, b) = unsafe {
+            let a = _mm256_i32gather_epi64::<8>(base, _mm256_castsi256_si128(kk));
+            (a, _mm256_i32gather_epi64::<8>(base, _mm256_extracti128_si256::<1>(kk)))
+        };
+        // a holds pixels 0..4, b 4..8, z in the low and σz in the high half of each; the
+        // shuffle gives pixels [0, 1, 4, 5, 2, 3, 6, 7] and the 64-bit permutation puts the
+        // pairs of pixels in order (shuffles move bits unchanged)
+        let (a, b) = (_mm256_castsi256_ps(a), _mm256_castsi256_ps(b));
+        let order = |x: __m256| _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_castps_pd(x)));
+        (order(_mm256_shuffle_ps::<0b10_00_10_00>(a, b)), order(_mm256_shuffle_ps::<0b11_01_11_01>(a, b)))
+    }
+
+    /// [`gather_src_avx2`] as one 512-bit gather of the eight pairs.
+    ///
+    /// # Safety
+    /// Every lane of `kk` indexes `src`: `0 ≤ k < src.len()`.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn gather_src_avx512(src: *const [f32; 2], kk: __m256i) -> (__m256, __m256) {
+        // SAFETY: the caller's
+        let pairs = unsafe { _mm512_i32gather_epi64::<8>(kk, src.cast::<i64>()) };
+        let z = _mm512_cvtepi64_epi32(pairs);
+        let sig = _mm512_cvtepi64_epi32(_mm512_srli_epi64::<32>(pairs));
+        (_mm256_castsi256_ps(z), _mm256_castsi256_ps(sig))
+    }
+
+    /// The vector kernel of one row with the generator `$stream` and the source gather
+    /// `$gather`, under the CPU features `$features`.
     macro_rules! vector_span {
-        ($name:ident, $features:literal, $stream:ident) => {
+        ($name:ident, $features:literal, $stream:ident, $gather:ident) => {
             /// Pixels `0..out.len()` of row `v` (`out.len()` a multiple of 8, at most `w`), the first
             /// with generator state `first`; [`span`] has checked the sizes the loads rely on.
             #[target_feature(enable = $features)]
-            fn $name(f: &Frame, v: usize, first: u64, out: &mut [f32]) {
+            fn $name(f: &Frame, v: usize, first: u64, out: &mut [f32], pick: &mut [u32], dev: &mut [f32]) {
                 const M: i32 = (1 << NORMAL_BITS) - 1;
                 let w = f.w;
                 assert!(v < f.h && out.len() <= w && f.lat.len() == w * f.h && f.src.len() == w * f.h);
@@ -860,13 +906,18 @@ mod x86 {
                 let zero = _mm256_setzero_ps();
                 let (zmin, zmax) = (_mm256_set1_ps(f.zmin), _mm256_set1_ps(f.zmax));
                 let nq = f.nq.as_ptr();
-                let z_ptr = f.src.as_ptr().cast::<f32>();
+                let src_ptr = f.src.as_ptr();
                 let quant = f.quant.map(|q| {
                     assert!(!q.table.is_empty() && q.table.len() < 1 << 24);
                     (_mm256_set1_ps(q.fb_steps), q.table.as_ptr(), _mm256_set1_ps(q.table.len() as f32))
                 });
                 let mut st = $stream::new(first);
-                for (c, o) in out.chunks_exact_mut(8).enumerate() {
+                let n = out.len();
+                let (pick, dev) = (&mut pick[..n], &mut dev[..n]);
+                // first the source pixel and the axial deviate of every pixel, then the gathers,
+                // quantisation and stores: two short chains of dependent loads and arithmetic
+                // that the core overlaps over more pixels than one long one
+                for (c, (kc, gc)) in pick.chunks_exact_mut(8).zip(dev.chunks_exact_mut(8)).enumerate() {
                     let u = 8 * c;
                     let i0 = v * w + u;
                     let (lo, hi) = st.next8();
@@ -904,10 +955,17 @@ mod x86 {
                     } else {
                         zero
                     };
-                    // SAFETY: every lane of kk is a pixel index in 0..w·h = src.len(), and the
-                    // pair [z, σz] of pixel k lies at floats 2k and 2k + 1
-                    let (z, sig) =
-                        unsafe { (_mm256_i32gather_ps::<8>(z_ptr, kk), _mm256_i32gather_ps::<8>(z_ptr.add(1), kk)) };
+                    // SAFETY: kc and gc are chunks of 8
+                    unsafe {
+                        _mm256_storeu_si256(kc.as_mut_ptr().cast(), kk);
+                        _mm256_storeu_ps(gc.as_mut_ptr(), g);
+                    }
+                }
+                for ((o, kc), gc) in out.chunks_exact_mut(8).zip(pick.chunks_exact(8)).zip(dev.chunks_exact(8)) {
+                    // SAFETY: kc and gc are chunks of 8
+                    let (kk, g) = unsafe { (_mm256_loadu_si256(kc.as_ptr().cast()), _mm256_loadu_ps(gc.as_ptr())) };
+                    // SAFETY: every lane of kk is a pixel index in 0..w·h = src.len() (stage 1)
+                    let (z, sig) = unsafe { $gather(src_ptr, kk) };
                     // 2. axial
                     let zn = _mm256_add_ps(z, _mm256_mul_ps(g, sig));
                     // 3. disparity quantisation (Quantiser::apply)
@@ -946,8 +1004,8 @@ mod x86 {
         };
     }
 
-    vector_span!(span_avx2, "avx2", Avx2Stream);
-    vector_span!(span_avx512, "avx2,avx512f,avx512dq,avx512vl", Avx512Stream);
+    vector_span!(span_avx2, "avx2", Avx2Stream, gather_src_avx2);
+    vector_span!(span_avx512, "avx2,avx512f,avx512dq,avx512vl", Avx512Stream, gather_src_avx512);
 }
 
 #[cfg(test)]
@@ -1470,7 +1528,7 @@ mod tests {
         for (i, p) in odd_params().into_iter().enumerate() {
             let n = KinectNoise::new(p, kinect_depth_intrinsics());
             let quant = p.quantise.then(|| Quantiser::new(&n));
-            for (w, h) in [(1, 1), (5, 3), (8, 2), (31, 9), (64, 4)] {
+            for (w, h) in [(1, 1), (5, 3), (8, 2), (31, 9), (64, 4), (48, 40)] {
                 let lat: Vec<f32> = (0..w * h).map(|_| pick(&mut rng, 0.0, 20.0)).collect();
                 let src: Vec<[f32; 2]> =
                     (0..w * h).map(|_| [pick(&mut rng, -0.5, 5.0), pick(&mut rng, 0.0, 0.5)]).collect();
