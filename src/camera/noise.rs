@@ -308,11 +308,7 @@ impl KinectNoise {
         let NoiseBuffers { lat, src, pad, dirty, .. } = buf;
         self.surface_terms(w, h, pad, lat, src, dirty);
         if p.shadow {
-            for (v, row) in clean.data.chunks_exact(w).enumerate() {
-                if dirty[v] {
-                    self.shadow_row(row, |u| src[v * w + u] = [0.0, 0.0]);
-                }
-            }
+            self.shadow_into(clean, dirty, src);
         }
         let frame = Frame {
             w,
@@ -336,7 +332,45 @@ impl KinectNoise {
     /// where the depth is invalid or the incidence exceeds the limit; the shadow is applied
     /// separately). The same normals as [`Self::angles`], computed with cosines in f32. Only the
     /// rows `v` with `rows[v]` are written.
+    ///
+    /// The loop is plain Rust the compiler vectorises; on x86-64 with AVX2 it runs a copy
+    /// compiled for 256-bit vectors (the same IEEE operations in the same order, so the same
+    /// bits: the compiler neither fuses nor reorders float arithmetic).
     fn surface_terms(&self, w: usize, h: usize, pad: &[f32], lat: &mut [f32], src: &mut [[f32; 2]], rows: &[bool]) {
+        #[cfg(target_arch = "x86_64")]
+        if x86::has_avx2() {
+            // SAFETY: the CPU has AVX2 (checked at run time)
+            return unsafe { self.surface_terms_avx2(w, h, pad, lat, src, rows) };
+        }
+        self.surface_terms_portable(w, h, pad, lat, src, rows)
+    }
+
+    /// [`Self::surface_terms`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn surface_terms_avx2(
+        &self,
+        w: usize,
+        h: usize,
+        pad: &[f32],
+        lat: &mut [f32],
+        src: &mut [[f32; 2]],
+        rows: &[bool],
+    ) {
+        self.surface_terms_portable(w, h, pad, lat, src, rows)
+    }
+
+    /// The loop of [`Self::surface_terms`], inlined into each of its compiled copies.
+    #[inline(always)]
+    fn surface_terms_portable(
+        &self,
+        w: usize,
+        h: usize,
+        pad: &[f32],
+        lat: &mut [f32],
+        src: &mut [[f32; 2]],
+        rows: &[bool],
+    ) {
         let k = &self.intrinsics;
         let p = &self.params;
         let pw = w + 2;
@@ -404,18 +438,69 @@ impl KinectNoise {
     }
 
     /// Calls `mark(u)` for every shadowed column `u` of one row of depth.
+    ///
+    /// The projector columns of a block of pixels are computed ahead of the scan (divisions
+    /// independent of each other, which the compiler vectorises), so that the scan, which
+    /// carries the running minimum from pixel to pixel, only compares.
+    #[inline(always)]
     fn shadow_row(&self, row: &[f32], mut mark: impl FnMut(usize)) {
+        const BLOCK: usize = 64;
         let fb = self.intrinsics.fx * self.params.baseline_m;
         let mut min_up = f64::INFINITY;
-        for (u, &z) in row.iter().enumerate().rev() {
-            if !(z.is_finite() && z > 0.0) {
-                continue;
+        let (mut ups, mut valid) = ([0f64; BLOCK], [false; BLOCK]);
+        // columns as exact i32 → f64 conversions (they vectorise; usize → f64 does not)
+        let narrow = row.len() <= i32::MAX as usize;
+        for (b, block) in row.chunks(BLOCK).enumerate().rev() {
+            let start = b * BLOCK;
+            let (ups, valid) = (&mut ups[..block.len()], &mut valid[..block.len()]);
+            for (ok, &z) in valid.iter_mut().zip(block) {
+                *ok = z.is_finite() && z > 0.0;
             }
-            let up = u as f64 - fb / z as f64;
-            if up > min_up + 1e-6 {
-                mark(u);
+            if narrow {
+                for (i, (up, &z)) in ups.iter_mut().zip(block).enumerate() {
+                    *up = (start + i) as i32 as f64 - fb / z as f64;
+                }
             } else {
-                min_up = up;
+                for (i, (up, &z)) in ups.iter_mut().zip(block).enumerate() {
+                    *up = (start + i) as f64 - fb / z as f64;
+                }
+            }
+            for (i, (&ok, &up)) in valid.iter().zip(&*ups).enumerate().rev() {
+                if !ok {
+                    continue;
+                }
+                if up > min_up + 1e-6 {
+                    mark(start + i);
+                } else {
+                    min_up = up;
+                }
+            }
+        }
+    }
+
+    /// The shadow of the rows `v` with `rows[v]` of `d` into `src` (`[0, 0]`).
+    fn shadow_into(&self, d: &DepthImage, rows: &[bool], src: &mut [[f32; 2]]) {
+        #[cfg(target_arch = "x86_64")]
+        if x86::has_avx2() {
+            // SAFETY: the CPU has AVX2 (checked at run time)
+            return unsafe { self.shadow_into_avx2(d, rows, src) };
+        }
+        self.shadow_into_portable(d, rows, src)
+    }
+
+    /// [`Self::shadow_into`] compiled for AVX2 (same operations, so the same marks).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn shadow_into_avx2(&self, d: &DepthImage, rows: &[bool], src: &mut [[f32; 2]]) {
+        self.shadow_into_portable(d, rows, src)
+    }
+
+    #[inline(always)]
+    fn shadow_into_portable(&self, d: &DepthImage, rows: &[bool], src: &mut [[f32; 2]]) {
+        let w = d.width;
+        for ((row, &dirty), out) in d.data.chunks_exact(w).zip(rows).zip(src.chunks_exact_mut(w)) {
+            if dirty {
+                self.shadow_row(row, |u| out[u] = [0.0, 0.0]);
             }
         }
     }
@@ -1482,6 +1567,7 @@ mod tests {
             (17, 16),
             (33, 5),
             (40, 30),
+            (130, 3),
         ];
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         for (i, p) in odd_params().into_iter().enumerate() {
@@ -1562,6 +1648,26 @@ mod tests {
     }
 
     #[test]
+    fn compiled_copies_of_the_surface_terms_and_shadow_agree() {
+        // the portable copies (what a CPU without AVX2 runs) against the dispatched ones
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        for (w, h) in [(1, 1), (9, 4), (130, 3), (320, 240)] {
+            let n = KinectNoise::new(KinectNoiseParams::default(), Intrinsics::centred(w, h, 287.9));
+            let d = if w == 320 { busy_scene() } else { synthetic(w, h, &mut rng) };
+            let mut buf = NoiseBuffers::default();
+            buf.take_frame(&n, &d, true);
+            let (mut lat, mut src) = (vec![0f32; w * h], vec![[0f32; 2]; w * h]);
+            n.surface_terms(w, h, &buf.pad, &mut buf.lat, &mut buf.src, &buf.dirty);
+            n.surface_terms_portable(w, h, &buf.pad, &mut lat, &mut src, &buf.dirty);
+            n.shadow_into(&d, &buf.dirty, &mut buf.src);
+            n.shadow_into_portable(&d, &buf.dirty, &mut src);
+            let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&buf.lat), bits(&lat), "{w}×{h}: σL");
+            assert_eq!(bits(buf.src.as_flattened()), bits(src.as_flattened()), "{w}×{h}: [z, σz]");
+        }
+    }
+
+    #[test]
     fn scalar_kernel_is_the_splitmix_stream_in_pixel_order() {
         // the vector kernels start the generator at any pixel: FrameRng::at(seed, i) must be
         // the state after i draws
@@ -1628,7 +1734,7 @@ mod tests {
             if p.shadow {
                 for (v, row) in clean.data.chunks_exact(w).enumerate() {
                     if dirty[v] {
-                        n.shadow_row(row, |u| src[v * w + u] = [0.0, 0.0]);
+                        shadow_row(n, row, |u| src[v * w + u] = [0.0, 0.0]);
                     }
                 }
             }
@@ -1676,6 +1782,23 @@ mod tests {
                 }
             }
             out
+        }
+
+        /// Calls `mark(u)` for every shadowed column `u` of one row of depth.
+        fn shadow_row(n: &KinectNoise, row: &[f32], mut mark: impl FnMut(usize)) {
+            let fb = n.intrinsics.fx * n.params.baseline_m;
+            let mut min_up = f64::INFINITY;
+            for (u, &z) in row.iter().enumerate().rev() {
+                if !(z.is_finite() && z > 0.0) {
+                    continue;
+                }
+                let up = u as f64 - fb / z as f64;
+                if up > min_up + 1e-6 {
+                    mark(u);
+                } else {
+                    min_up = up;
+                }
+            }
         }
 
         /// Per pixel of `d`: the lateral σ in pixels of `d` (from the normal-vs-axis angle of that
