@@ -338,6 +338,11 @@ impl KinectNoise {
     /// bits: the compiler neither fuses nor reorders float arithmetic).
     fn surface_terms(&self, w: usize, h: usize, pad: &[f32], lat: &mut [f32], src: &mut [[f32; 2]], rows: &[bool]) {
         #[cfg(target_arch = "x86_64")]
+        if x86::has_avx512() {
+            // SAFETY: the CPU has AVX2, AVX-512F, AVX-512DQ and AVX-512VL (checked at run time)
+            return unsafe { self.surface_terms_avx512(w, h, pad, lat, src, rows) };
+        }
+        #[cfg(target_arch = "x86_64")]
         if x86::has_avx2() {
             // SAFETY: the CPU has AVX2 (checked at run time)
             return unsafe { self.surface_terms_avx2(w, h, pad, lat, src, rows) };
@@ -349,6 +354,21 @@ impl KinectNoise {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn surface_terms_avx2(
+        &self,
+        w: usize,
+        h: usize,
+        pad: &[f32],
+        lat: &mut [f32],
+        src: &mut [[f32; 2]],
+        rows: &[bool],
+    ) {
+        self.surface_terms_portable(w, h, pad, lat, src, rows)
+    }
+
+    /// [`Self::surface_terms`] compiled for AVX-512.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl")]
+    fn surface_terms_avx512(
         &self,
         w: usize,
         h: usize,
@@ -707,7 +727,8 @@ enum Kernel {
     /// Eight pixels a step in 256-bit AVX2 registers (64-bit products of the generator from
     /// 32-bit ones).
     Avx2,
-    /// [`Kernel::Avx2`] with AVX-512's 64-bit lane products for the generator.
+    /// [`Kernel::Avx2`] with AVX-512's 64-bit lane products for the generator and one 512-bit
+    /// gather of the eight `[z, σz]` pairs.
     Avx512,
 }
 
@@ -1649,21 +1670,45 @@ mod tests {
 
     #[test]
     fn compiled_copies_of_the_surface_terms_and_shadow_agree() {
-        // the portable copies (what a CPU without AVX2 runs) against the dispatched ones
+        // the portable copies (what a CPU without AVX2 runs) against every copy this CPU runs
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
         for (w, h) in [(1, 1), (9, 4), (130, 3), (320, 240)] {
             let n = KinectNoise::new(KinectNoiseParams::default(), Intrinsics::centred(w, h, 287.9));
             let d = if w == 320 { busy_scene() } else { synthetic(w, h, &mut rng) };
             let mut buf = NoiseBuffers::default();
             buf.take_frame(&n, &d, true);
-            let (mut lat, mut src) = (vec![0f32; w * h], vec![[0f32; 2]; w * h]);
-            n.surface_terms(w, h, &buf.pad, &mut buf.lat, &mut buf.src, &buf.dirty);
-            n.surface_terms_portable(w, h, &buf.pad, &mut lat, &mut src, &buf.dirty);
-            n.shadow_into(&d, &buf.dirty, &mut buf.src);
-            n.shadow_into_portable(&d, &buf.dirty, &mut src);
-            let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&buf.lat), bits(&lat), "{w}×{h}: σL");
-            assert_eq!(bits(buf.src.as_flattened()), bits(src.as_flattened()), "{w}×{h}: [z, σz]");
+            let terms = |kernel: Kernel| {
+                let (mut lat, mut src) = (vec![0f32; w * h], vec![[0f32; 2]; w * h]);
+                let (pad, rows) = (&buf.pad, &buf.dirty);
+                match kernel {
+                    Kernel::Scalar => {
+                        n.surface_terms_portable(w, h, pad, &mut lat, &mut src, rows);
+                        n.shadow_into_portable(&d, rows, &mut src);
+                    }
+                    // SAFETY: kernels() lists only the kernels the CPU has
+                    #[cfg(target_arch = "x86_64")]
+                    Kernel::Avx2 => unsafe {
+                        n.surface_terms_avx2(w, h, pad, &mut lat, &mut src, rows);
+                        n.shadow_into_avx2(&d, rows, &mut src);
+                    },
+                    // SAFETY: as above
+                    #[cfg(target_arch = "x86_64")]
+                    Kernel::Avx512 => unsafe {
+                        n.surface_terms_avx512(w, h, pad, &mut lat, &mut src, rows);
+                        n.shadow_into_avx2(&d, rows, &mut src);
+                    },
+                    #[cfg(not(target_arch = "x86_64"))]
+                    _ => unreachable!(),
+                }
+                let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                (bits(&lat), bits(src.as_flattened()))
+            };
+            let want = terms(Kernel::Scalar);
+            for kernel in kernels() {
+                let got = terms(kernel);
+                assert_eq!(got.0, want.0, "{w}×{h}, {kernel:?}: σL");
+                assert_eq!(got.1, want.1, "{w}×{h}, {kernel:?}: [z, σz]");
+            }
         }
     }
 
