@@ -6,11 +6,11 @@
 use super::common::*;
 use std::path::Path;
 
-/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit 1d455a5: 491/500 =
-/// 0.982 (Wilson 95 %: 0.966..0.991; at e4b14ba it was 489/500 = 0.978, at 13a89f0 461/500 =
-/// 0.922). The gate's own 30 trials (that batch's first 30) scored 30/30 at 1d455a5; the floor
-/// is 0.932, i.e. 28 of 30.
-const RATE_500: f64 = 0.982;
+/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit 668756d: 492/500 =
+/// 0.984 (Wilson 95 %: 0.969..0.992; at 1d455a5 it was 491/500 = 0.982, at e4b14ba 489/500 =
+/// 0.978, at 13a89f0 461/500 = 0.922). The gate's own 30 trials (that batch's first 30) scored
+/// 30/30 at 668756d; the floor is 0.934, i.e. 29 of 30 (28 of 30 is 0.933).
+const RATE_500: f64 = 0.984;
 /// Trials in the gate and its batch seed.
 const N: usize = 30;
 const SEED: &str = "1";
