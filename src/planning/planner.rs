@@ -10,9 +10,11 @@
 //! pulls the joints toward the posture at the other end (`posture_gain`): the arm is redundant,
 //! and a tree that reaches the goal's tcp pose in another posture family (measured: the base
 //! joint on the wrong side of its ±π limit for the carry to the bin) cannot finish. Nodes of the
-//! two trees within `goal_link_radius` are linked by a straight joint motion whose tcp stays
-//! within `max_tcp_deviation` of the straight line (so the tcp path stays coherent). A start-tree
-//! node with φ < ε still ends the search with its own final approach, as in the paper.
+//! two trees within `goal_link_radius` are linked by a straight joint motion whose tcp lies
+//! within `max_tcp_deviation` of the straight line at three points (checked there only, like the
+//! tree edges at their midpoint: a motion that turns the arm about itself passes, and a carry
+//! can come out with a tcp path well longer than the straight line). A start-tree node with
+//! φ < ε still ends the search with its own final approach, as in the paper.
 //!
 //! Margins: tree and shortcut edges keep `margin` (1 cm) from everything; the final approach
 //! segment, and edges that end within `approach_zone` of the pre-grasp point (where the hand has
@@ -123,7 +125,7 @@ pub struct PlanParams {
     /// Largest null-space step per joint and resolved-rate iteration of that pull, rad (0.05).
     pub posture_max_step: f64,
     /// Nodes of the two workspace trees closer than this are tried with a straight joint motion
-    /// ([`joint_link`]), m (0.3).
+    /// (`joint_link`), m (0.3).
     pub goal_link_radius: f64,
 }
 
@@ -573,8 +575,8 @@ fn workspace_attempt<R: Rng>(
 
 /// The tree's link to the goal's IK solution: a straight joint motion from a node `qa` (tcp at
 /// `pa`) to `qb` (tcp at `pb`) whose joints move at most `max_extension_joint_step`, whose tcp
-/// stays within `max_tcp_deviation` of the straight line at a quarter, half and three quarters
-/// of the way (the tcp path stays coherent), and which is collision free with `cfg`.
+/// lies within `max_tcp_deviation` of the straight line at a quarter, half and three quarters
+/// of the way (only there), and which is collision free with `cfg`.
 fn joint_link(
     world: &CollisionWorld,
     p: &PlanParams,
