@@ -11,9 +11,7 @@
 //! and a tree that reaches the goal's tcp pose in another posture family (measured: the base
 //! joint on the wrong side of its ±π limit for the carry to the bin) cannot finish. Nodes of the
 //! two trees within `goal_link_radius` are linked by a straight joint motion whose tcp lies
-//! within `max_tcp_deviation` of the straight line at three points (checked there only, like the
-//! tree edges at their midpoint: a motion that turns the arm about itself passes, and a carry
-//! can come out with a tcp path well longer than the straight line). A start-tree node with
+//! within `max_tcp_deviation` of the straight line at three points. A start-tree node with
 //! φ < ε still ends the search with its own final approach, as in the paper.
 //!
 //! Margins: tree and shortcut edges keep `margin` (1 cm) from everything; the final approach
