@@ -448,10 +448,11 @@ pub fn step_towards_posture(
     let e0 = r.e.norm().max(1e-12);
     while !r.within(params.tol_position, params.tol_rotation) && iterations < params.max_iterations {
         let fade = (r.e.norm() / e0).min(1.0);
+        let limits = null_drive(arm, &q, params.nullspace_gain, params.max_null_step);
         let g = match posture {
-            None => null_drive(arm, &q, params.nullspace_gain, params.max_null_step) * fade,
+            None => limits * fade,
             Some(p) => {
-                let mut g = null_drive(arm, &q, params.nullspace_gain, params.max_null_step) + (p.q - q) * p.gain;
+                let mut g = limits + (p.q - q) * p.gain;
                 cap_step(&mut g, p.max_step);
                 g * fade
             }

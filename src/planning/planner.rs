@@ -22,7 +22,7 @@
 
 use super::goal_region::{GraspGoal, PhiParams, phi};
 use super::path::{dedup, joint_path_length, recheck_dense, shortcut, tcp_cost, tcp_path_length};
-use super::rrt::{ExtendFailure, Found, GoalCheck, RrtParams, RrtStats, workspace_rrt, workspace_rrt_connect};
+use super::rrt::{ExtendFailure, Found, GoalCheck, RrtParams, RrtStats, workspace_rrt_connect};
 use super::rrt_connect::{ConnectParams, rrt_connect};
 use super::timing::{TimingParams, Trajectory, parameterize};
 use crate::collision::{Carried, CheckConfig, Collision, CollisionWorld, DEFAULT_MARGIN, ObstacleId};
@@ -477,7 +477,7 @@ fn workspace_attempt<R: Rng>(
     goal_rot: Rot,
     checks: &Checks,
     goal_test: &mut GoalFn<'_>,
-    goal_q: Option<(JointVector, &[JointVector])>,
+    goal_q: (JointVector, &[JointVector]),
     deadline: Instant,
     rng: &mut R,
     fails: &mut Failures,
@@ -489,7 +489,8 @@ fn workspace_attempt<R: Rng>(
     };
     // tree 0 (from the start) is pulled toward the goal's posture, tree 1 (from the goal) toward
     // the start's
-    let postures = [goal_q.and_then(|(q, _)| pull(q)), pull(*root)];
+    let (qg, suffix) = goal_q;
+    let postures = [pull(qg), pull(*root)];
     let field =
         OrientationField::new(t_root.rotation, t_root.translation.vector, goal_rot, goal_pos, p.orientation_blend);
     let mut sampler = box_sampler(t_root.translation.vector, goal_pos, p.sample_pad);
@@ -530,43 +531,24 @@ fn workspace_attempt<R: Rng>(
             GoalCheck::Rejected
         }
     };
-    let (found, stats, timed_out) = match goal_q {
-        None => {
-            let r = workspace_rrt(
-                t_root.translation.vector,
-                *root,
-                goal_pos,
-                &p.rrt,
-                Some(deadline),
-                |rng: &mut R| sampler(rng),
-                |q, from, to| extend(0, q, from, to),
-                goal,
-                rng,
-            );
-            (r.found.map(|(nodes, suffix)| (nodes.into_iter().map(|n| n.q).collect(), suffix)), r.stats, r.timed_out)
-        }
-        Some((qg, suffix)) => {
-            let r = workspace_rrt_connect(
-                (t_root.translation.vector, *root),
-                (tcp_of(world, &qg), qg),
-                &p.rrt,
-                Some(deadline),
-                |rng: &mut R| sampler(rng),
-                extend,
-                goal,
-                |qa, pa, qb, pb| {
-                    (pa - pb).norm() <= p.goal_link_radius
-                        && joint_link(world, p, qa, qb, pa, pb, checks.for_edge(pa, pb))
-                },
-                rng,
-            );
-            let found = r.found.map(|f| match f {
-                Found::Goal(nodes, s) => (nodes.into_iter().map(|n| n.q).collect(), s),
-                Found::Linked(nodes) => (nodes.into_iter().map(|n| n.q).collect(), suffix.to_vec()),
-            });
-            (found, r.stats, r.timed_out)
-        }
-    };
+    let r = workspace_rrt_connect(
+        (t_root.translation.vector, *root),
+        (tcp_of(world, &qg), qg),
+        &p.rrt,
+        Some(deadline),
+        |rng: &mut R| sampler(rng),
+        extend,
+        goal,
+        |qa, pa, qb, pb| {
+            (pa - pb).norm() <= p.goal_link_radius && joint_link(world, p, qa, qb, pa, pb, checks.for_edge(pa, pb))
+        },
+        rng,
+    );
+    let found = r.found.map(|f| match f {
+        Found::Goal(nodes, s) => (nodes.into_iter().map(|n| n.q).collect(), s),
+        Found::Linked(nodes) => (nodes.into_iter().map(|n| n.q).collect(), suffix.to_vec()),
+    });
+    let (stats, timed_out) = (r.stats, r.timed_out);
     accumulate(fails, &stats, timed_out, last_collision.into_inner(), approach_ik, approach_collision);
     found
 }
@@ -1037,19 +1019,22 @@ pub fn plan_grasp<R: Rng>(
                     }
                     cartesian_segment(world, p, q, &grasp_pose, &approach_cfg).map_err(Some)
                 };
-                workspace_attempt(
-                    world,
-                    p,
-                    &req.start,
-                    pre,
-                    rot,
-                    &checks,
-                    &mut goal_test,
-                    cand.approach.first().map(|q| (*q, &cand.approach[1..])),
-                    attempt_deadline,
-                    rng,
-                    &mut fails,
-                )
+                // the tree from the goal grows from the pre-grasp end of the checked approach
+                cand.approach.split_first().and_then(|(q_pre, rest)| {
+                    workspace_attempt(
+                        world,
+                        p,
+                        &req.start,
+                        pre,
+                        rot,
+                        &checks,
+                        &mut goal_test,
+                        (*q_pre, rest),
+                        attempt_deadline,
+                        rng,
+                        &mut fails,
+                    )
+                })
             }
             Planner::Joint => {
                 // the goal: the pre-grasp end of the backed-off approach
@@ -1240,19 +1225,22 @@ pub fn plan_throw<R: Rng>(
                         Err(None)
                     }
                 };
-                workspace_attempt(
-                    world,
-                    p,
-                    &root,
-                    g.point,
-                    rot,
-                    &checks,
-                    &mut goal_test,
-                    nearest_joints(&root, qs).map(|q| (q, &[][..])),
-                    attempt_deadline,
-                    rng,
-                    &mut fails,
-                )
+                // the tree from the goal grows from the throw solution nearest the lifted start
+                nearest_joints(&root, qs).and_then(|q_goal| {
+                    workspace_attempt(
+                        world,
+                        p,
+                        &root,
+                        g.point,
+                        rot,
+                        &checks,
+                        &mut goal_test,
+                        (q_goal, &[]),
+                        attempt_deadline,
+                        rng,
+                        &mut fails,
+                    )
+                })
             }
             Planner::Joint => {
                 let goals: Vec<(JointVector, Vec<JointVector>)> = qs.iter().map(|q| (*q, Vec::new())).collect();

@@ -181,22 +181,8 @@ pub fn workspace_rrt<Q: Clone, G, R: rand::Rng>(
             }
             let to = if dist <= step { target } else { from + d * (step / dist) };
             match extend(&nodes[near].q, &from, &to) {
-                Err(ExtendFailure::Ik) => {
-                    stats.ik_failures += 1;
-                    if to_goal && near == first {
-                        goal_blocked[near] = true;
-                    }
-                    break;
-                }
-                Err(ExtendFailure::Limits) => {
-                    stats.limit_failures += 1;
-                    if to_goal && near == first {
-                        goal_blocked[near] = true;
-                    }
-                    break;
-                }
-                Err(ExtendFailure::Collision) => {
-                    stats.collision_failures += 1;
+                Err(e) => {
+                    count(&mut stats, e);
                     if to_goal && near == first {
                         goal_blocked[near] = true;
                     }
