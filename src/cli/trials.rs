@@ -34,6 +34,9 @@ pub struct TrialsArgs {
     /// Re-run one trial alone from its recorded seed and print its record.
     #[arg(long)]
     pub replay: Option<u64>,
+    /// With --replay: print the trial's event log as it runs, before its record.
+    #[arg(long, requires = "replay")]
+    pub events: bool,
     /// Scene file.
     #[arg(long)]
     pub scene: Option<PathBuf>,
@@ -100,7 +103,8 @@ pub fn run(a: TrialsArgs) -> anyhow::Result<u8> {
         Some(p) => TrialSpec::load(p)?,
         None => TrialSpec::default(),
     };
-    let opts = super::clean::options(a.scene.clone(), a.calib.clone());
+    let mut opts = super::clean::options(a.scene.clone(), a.calib.clone());
+    opts.verbose = a.events;
     // set-up problems are "cannot run" (exit 2), not trial failures: check them once
     kinect_grasp::kinematics::ArmModel::from_urdf_file(&opts.urdf)?;
     kinect_grasp::camera::CameraCalibration::load(&opts.calibration)?;

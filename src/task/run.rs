@@ -447,35 +447,22 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                     ));
                                 } else {
                                     hand.open(&hs);
-                                    perception.forget(job.target.id);
-                                    known.retain(|k| k.id != job.target.id);
-                                    if job.attempts < 1 {
-                                        let e = Event::new(
-                                            t,
-                                            TaskState::Lifting,
-                                            Some(job.target.id),
-                                            format!("grasp failed ({why_not}); will retry from a re-detection"),
-                                        );
-                                        log_event(&mut report, e, opts.verbose);
-                                        failed_grasps.push((job.target.base_centre, job.attempts + 1));
-                                        handled.retain(|(_, id)| *id != job.target.id);
-                                    } else {
-                                        let e = Event::new(
-                                            t,
-                                            TaskState::Lifting,
-                                            Some(job.target.id),
-                                            format!("grasp failed twice ({why_not}); giving up"),
-                                        );
-                                        log_event(&mut report, e, opts.verbose);
-                                        report.target_outcomes.push((
-                                            job.target.id,
-                                            Some((
-                                                FailureStage::Grasp,
-                                                "the hand closed on air or lost the object while lifting".into(),
-                                            )),
-                                        ));
-                                        given_up.push(job.target.base_centre);
-                                    }
+                                    let failure = (
+                                        FailureStage::Grasp,
+                                        "the hand closed on air or lost the object while lifting".to_string(),
+                                    );
+                                    let retry = Retry {
+                                        perception: &mut perception,
+                                        known: &mut known,
+                                        failed_grasps: &mut failed_grasps,
+                                        handled: &mut handled,
+                                        given_up: &mut given_up,
+                                    };
+                                    let what = [
+                                        format!("grasp failed ({why_not})"),
+                                        format!("grasp failed twice ({why_not})"),
+                                    ];
+                                    retry.let_go(job, t, what, failure, &mut report, opts.verbose);
                                     new_phase = Some(Phase::Releasing { since: t });
                                 }
                             } else {
@@ -547,18 +534,19 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         }
                         Err(f) => {
                             let reason = failure_text(&f);
-                            if let Some(j) = current.take() {
-                                let e = Event::new(
-                                    t,
-                                    TaskState::Lifting,
-                                    Some(j.target.id),
-                                    format!("no lift path: {reason}; letting go"),
-                                );
-                                log_event(&mut report, e, opts.verbose);
-                                report.target_outcomes.push((
-                                    j.target.id,
-                                    Some((FailureStage::Planning, format!("no lift path: {reason}"))),
-                                ));
+                            // the fingers have closed on it where it stands: let go and try once
+                            // more from a re-detection, as after a grasp that did not hold
+                            if let Some(job) = current.take() {
+                                let retry = Retry {
+                                    perception: &mut perception,
+                                    known: &mut known,
+                                    failed_grasps: &mut failed_grasps,
+                                    handled: &mut handled,
+                                    given_up: &mut given_up,
+                                };
+                                let what = [format!("no lift path: {reason}"), format!("no lift path again: {reason}")];
+                                let failure = (FailureStage::Planning, format!("no lift path: {reason}"));
+                                retry.let_go(job, t, what, failure, &mut report, opts.verbose);
                             }
                             hand.open(&hs);
                             new_phase = Some(Phase::Releasing { since: t });
@@ -835,6 +823,52 @@ fn start_throw(
             hand.open(hs);
             *carried = None;
             Phase::Releasing { since: t }
+        }
+    }
+}
+
+/// What a grasp that is let go of (it did not hold, or it cannot be lifted) changes: the
+/// object is forgotten, to be grasped once more from a re-detection; after the second failure
+/// it is left where it is.
+struct Retry<'a> {
+    perception: &'a mut Perception,
+    known: &'a mut Vec<TargetInfo>,
+    failed_grasps: &'a mut Vec<(Vec3, usize)>,
+    handled: &'a mut Vec<(Vec3, usize)>,
+    given_up: &'a mut Vec<Vec3>,
+}
+
+impl Retry<'_> {
+    /// Lets go of `job`'s target at `t` (the hand is opened by the caller). `what`: the event's
+    /// words for the first failure and for the second; `failure`: the outcome recorded after
+    /// the second.
+    fn let_go(
+        self,
+        job: Job,
+        t: f64,
+        what: [String; 2],
+        failure: (FailureStage, String),
+        report: &mut RunReport,
+        verbose: bool,
+    ) {
+        let [first, second] = what;
+        self.perception.forget(job.target.id);
+        self.known.retain(|k| k.id != job.target.id);
+        if job.attempts < 1 {
+            let e = Event::new(
+                t,
+                TaskState::Lifting,
+                Some(job.target.id),
+                format!("{first}; will retry from a re-detection"),
+            );
+            log_event(report, e, verbose);
+            self.failed_grasps.push((job.target.base_centre, job.attempts + 1));
+            self.handled.retain(|(_, id)| *id != job.target.id);
+        } else {
+            let e = Event::new(t, TaskState::Lifting, Some(job.target.id), format!("{second}; giving up"));
+            log_event(report, e, verbose);
+            report.target_outcomes.push((job.target.id, Some(failure)));
+            self.given_up.push(job.target.base_centre);
         }
     }
 }
