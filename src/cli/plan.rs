@@ -7,8 +7,8 @@ use kinect_grasp::collision::{CollisionWorld, DEFAULT_WORKCELL, Obstacle, Obstac
 use kinect_grasp::kinematics::{ArmModel, fk};
 use kinect_grasp::math::{ARM_DOF, JointVector, Vec3};
 use kinect_grasp::planning::{
-    GraspGoal, GraspRequest, PlanOutcome, PlanParams, Planner, ThrowGoal, ThrowRequest, plan_grasp, plan_throw,
-    side_grasp,
+    GraspGoal, GraspRequest, PlanOutcome, PlanParams, Planner, ThrowGoal, ThrowRequest, carry_lower_bound, plan_grasp,
+    plan_throw, side_grasp,
 };
 use rand::{Rng, SeedableRng};
 use std::io::Write;
@@ -312,6 +312,9 @@ struct Tally {
     ratios: Vec<f64>,
     recheck_free: usize,
     reasons: std::collections::BTreeMap<&'static str, usize>,
+    /// Throws: the carry's lower bound over the straight line, per problem with a path found
+    /// (see `carry_lower_bound`).
+    bounds: Vec<f64>,
 }
 
 impl Tally {
@@ -320,13 +323,21 @@ impl Tally {
         t.sort_by(f64::total_cmp);
         let mut r = self.ratios.clone();
         r.sort_by(f64::total_cmp);
-        serde_json::json!({
+        let mut j = serde_json::json!({
             "feasible": self.feasible, "found": self.found,
             "success_rate": if self.feasible > 0 { self.found as f64 / self.feasible as f64 } else { f64::NAN },
             "median_ms": percentile(&t, 0.5), "p95_ms": percentile(&t, 0.95),
             "path_ratio_median": percentile(&r, 0.5), "path_ratio_p95": percentile(&r, 0.95),
             "recheck_collision_free": self.recheck_free, "failures": self.reasons,
-        })
+        });
+        if !self.bounds.is_empty() {
+            let mut b = self.bounds.clone();
+            b.sort_by(f64::total_cmp);
+            j["path_bound_median"] = percentile(&b, 0.5).into();
+            j["path_bound_p95"] = percentile(&b, 0.95).into();
+            j["path_bound_over_1_3"] = b.iter().filter(|x| **x > 1.3).count().into();
+        }
+        j
     }
 
     fn meets(&self) -> bool {
@@ -351,6 +362,14 @@ pub fn bench_plan(a: BenchPlanArgs) -> anyhow::Result<u8> {
     let mut grasp: Vec<Tally> = planners.iter().map(|_| Tally::default()).collect();
     let mut throw: Vec<Tally> = planners.iter().map(|_| Tally::default()).collect();
     let mut feasible = 0;
+    // the table top's footprint, for the throw's lower bound of the tcp path
+    let footprint = statics.iter().find(|o| o.name == "table_top").and_then(|o| match o.kind {
+        kinect_grasp::kinematics::ShapeKind::Box { half } if o.pose.rotation.angle() < 1e-9 => {
+            let c = o.pose.translation.vector;
+            Some([c.x - half[0], c.x + half[0], c.y - half[1], c.y + half[1]])
+        }
+        _ => None,
+    });
     for i in 0..a.n {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(a.seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
         let objects = placement(&mut rng);
@@ -412,6 +431,11 @@ pub fn bench_plan(a: BenchPlanArgs) -> anyhow::Result<u8> {
                     t.found += 1;
                     t.times_ms.push(p.stats.time_ms);
                     t.ratios.push(p.stats.tcp_path_length_m / p.stats.straight_line_m.max(1e-9));
+                    if let Some(f) = footprint {
+                        let s = tcp.translation.vector;
+                        let b = carry_lower_bound(&s, params.lift_height, &Vec3::from(THROW), f);
+                        t.bounds.push(b / p.stats.straight_line_m.max(1e-9));
+                    }
                     if p.recheck(&world, 0.002, 0.001).is_none() {
                         t.recheck_free += 1;
                     }

@@ -1,10 +1,11 @@
 //! Joint paths: lengths (joint `Σ|Δq|` in rad, tcp `Σ|Δp|` in m), shortcut smoothing in joint
 //! space with a collision re-check of every shortcut, and the dense re-check of a finished path
-//! (straight joint-space segments between waypoints, as the controller executes them).
+//! (straight joint-space segments between waypoints, as the controller executes them); and
+//! the shortest tcp path a carry off a table can have ([`carry_lower_bound`]).
 
 use crate::collision::{CheckConfig, Collision, CollisionWorld};
 use crate::kinematics::{ArmModel, fk};
-use crate::math::{ARM_DOF, JointVector};
+use crate::math::{ARM_DOF, JointVector, Vec3};
 
 /// Joint-space length `Σ_k |q_{k+1} − q_k|` (Euclidean), rad.
 pub fn joint_path_length(path: &[JointVector]) -> f64 {
@@ -193,6 +194,45 @@ pub fn max_joint_step(path: &[JointVector]) -> f64 {
     path.windows(2).map(|w| (0..ARM_DOF).map(|i| (w[1][i] - w[0][i]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max)
 }
 
+/// A lower bound of the tcp path length of a carry that starts at `start`, rises `lift` m
+/// straight up and then goes to `goal`, for an object grasped standing on a table whose top has
+/// the footprint `[x_min, x_max, y_min, y_max]`: while the tcp is over the footprint it must stay
+/// at `start.z` or higher, or the object's base would be inside the table top. m.
+///
+/// The path leaves the footprint through a point B of its boundary at that height or higher,
+/// so it is at least `lift + min_B (|L − B| + |B − goal|)`, L the lifted start; for each B on
+/// the boundary (sampled every 0.5 mm) the best height is the straight line's, raised to
+/// `start.z`. Everything else (the arm, the hand's and object's widths, other obstacles, the
+/// table's edge margin) is ignored, so no feasible path is shorter. A start off the footprint
+/// or a goal on it gives `lift + |L − goal|`.
+pub fn carry_lower_bound(start: &Vec3, lift: f64, goal: &Vec3, footprint: [f64; 4]) -> f64 {
+    let [x0, x1, y0, y1] = footprint;
+    let l = start + Vec3::z() * lift.max(0.0);
+    let inside = |p: &Vec3| p.x > x0 && p.x < x1 && p.y > y0 && p.y < y1;
+    if !inside(start) || inside(goal) {
+        return lift.max(0.0) + (goal - l).norm();
+    }
+    let h = start.z;
+    let via = |bx: f64, by: f64| {
+        let dl = ((bx - l.x).powi(2) + (by - l.y).powi(2)).sqrt();
+        let dg = ((bx - goal.x).powi(2) + (by - goal.y).powi(2)).sqrt();
+        let z = if dl + dg > 0.0 { l.z + (goal.z - l.z) * dl / (dl + dg) } else { l.z };
+        let z = z.max(h);
+        (dl * dl + (z - l.z).powi(2)).sqrt() + (dg * dg + (z - goal.z).powi(2)).sqrt()
+    };
+    let step = 5e-4;
+    let mut best = f64::INFINITY;
+    for (a, b, fixed, along_x) in [(x0, x1, y0, true), (x0, x1, y1, true), (y0, y1, x0, false), (y0, y1, x1, false)] {
+        let n = ((b - a) / step).ceil().max(1.0) as usize;
+        for k in 0..=n {
+            let u = a + (b - a) * k as f64 / n as f64;
+            let d = if along_x { via(u, fixed) } else { via(fixed, u) };
+            best = best.min(d);
+        }
+    }
+    lift.max(0.0) + best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -234,5 +274,24 @@ mod tests {
         assert_eq!(d.len(), 2);
         let same = vec![q(0.0, 0.0), q(0.0, 0.0)];
         assert_eq!(dedup(&same, 1e-9).len(), 2);
+    }
+
+    #[test]
+    fn the_carry_bound_is_the_straight_line_when_it_clears_the_table_and_bends_over_the_edge_when_not() {
+        let table = [-1.0, 0.0, -0.5, 0.5];
+        // a goal beside the table and higher than the grasp: the straight line from the lift
+        let s = Vec3::new(-0.5, 0.0, 0.6);
+        let g = Vec3::new(-0.5, 1.0, 0.8);
+        let b = carry_lower_bound(&s, 0.1, &g, table);
+        assert!((b - (0.1 + (g - Vec3::new(-0.5, 0.0, 0.7)).norm())).abs() < 1e-6, "{b}");
+        // a goal below the table top: over the edge at y = 0.5, z = 0.6, then down
+        let g = Vec3::new(-0.5, 1.0, 0.2);
+        let b = carry_lower_bound(&s, 0.1, &g, table);
+        let bent = 0.1 + (0.5f64.powi(2) + 0.1f64.powi(2)).sqrt() + (0.5f64.powi(2) + 0.4f64.powi(2)).sqrt();
+        assert!((b - bent).abs() < 1e-6, "{b} vs {bent}");
+        assert!(b > 0.1 + (g - Vec3::new(-0.5, 0.0, 0.7)).norm());
+        // no lift, a start off the table: the straight line
+        let s = Vec3::new(0.5, 0.0, 0.6);
+        assert!((carry_lower_bound(&s, 0.0, &g, table) - (g - s).norm()).abs() < 1e-12);
     }
 }
