@@ -274,7 +274,7 @@ impl KinectNoise {
     ///
     /// Deterministic in `rng`: it draws one `u64` from it to seed a fast per-frame generator
     /// (SplitMix64) whose every output gives one pixel its three standard normal deviates
-    /// (lateral u, lateral v, axial) through [`normal_cells`].
+    /// (lateral u, lateral v, axial) through `normal_cells`.
     pub fn apply(&self, clean: &DepthImage, rng: &mut impl Rng) -> DepthImage {
         self.apply_with(clean, rng, &mut NoiseBuffers::default())
     }

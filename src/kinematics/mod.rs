@@ -1,8 +1,8 @@
 //! Kinematics of the 7-joint arm (paper §3.1), read from its URDF.
 //!
 //! - [`model`]: the immutable [`ArmModel`] (the only place `urdf_rs` is used);
-//! - [`fk`]: forward kinematics of every joint frame and the `tcp`;
-//! - [`jacobian`]: the geometric 6×7 Jacobian, analytic;
+//! - [`fk`](mod@fk): forward kinematics of every joint frame and the `tcp`;
+//! - [`jacobian`](mod@jacobian): the geometric 6×7 Jacobian, analytic;
 //! - [`joint_limits`]: the joint-limit objective H(q) of the paper and its gradient;
 //! - [`ik`]: gradient-projection IK (eq. 5): resolved-rate steps and full solves.
 //!

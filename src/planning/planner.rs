@@ -1330,7 +1330,7 @@ const ESCAPES: [(f64, f64, f64); 4] = [(0.05, 1.0, 0.0), (0.05, 0.0, 1.0), (0.07
 
 /// A short straight move of the tcp (orientation kept) out of a start that touches nothing but
 /// lies within `margin` of something: a reach stopped short of an object seen late, a hand
-/// beside a neighbour after a failed grasp. The moves of [`ESCAPES`] (5 cm up, 5 cm back along
+/// beside a neighbour after a failed grasp. The moves of `ESCAPES` (5 cm up, 5 cm back along
 /// the tool axis, 7 cm up and back, 10 cm up) are tried in order, each checked with no margin
 /// (hand `hand`, carrying `carried`); the first whose end is clear with `margin` is the plan.
 /// A start that touches something with no margin is refused (StartInCollision), one no move

@@ -341,9 +341,9 @@ const MAX_LIFT_M: f64 = 0.30;
 /// footprint's bounding circle comes this close to the carried one's.
 const BESIDE_GAP_M: f64 = 0.08;
 
-/// The lift, m, at least `min_dz`, that takes the base of `carried` [`LIFT_CLEARANCE_M`] above
-/// the top of every object of `others` beside it (bounding circles closer than
-/// [`BESIDE_GAP_M`]), at most [`MAX_LIFT_M`].
+/// The lift, m, at least `min_dz`, that takes the base of `carried` 3 cm (`LIFT_CLEARANCE_M`)
+/// above the top of every object of `others` beside it (bounding circles closer than 8 cm,
+/// `BESIDE_GAP_M`), at most 30 cm (`MAX_LIFT_M`).
 pub fn lift_height(carried: &TargetInfo, others: &[TargetInfo], min_dz: f64) -> f64 {
     let reach = |t: &TargetInfo| match t.shape {
         crate::sim::ObjectShape::Box { size } => 0.5 * (size[0] * size[0] + size[1] * size[1]).sqrt(),
