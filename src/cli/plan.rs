@@ -7,8 +7,8 @@ use kinect_grasp::collision::{CollisionWorld, DEFAULT_WORKCELL, Obstacle, Obstac
 use kinect_grasp::kinematics::{ArmModel, fk};
 use kinect_grasp::math::{ARM_DOF, JointVector, Vec3};
 use kinect_grasp::planning::{
-    GraspGoal, GraspRequest, PlanOutcome, PlanParams, Planner, ThrowGoal, ThrowRequest, carry_lower_bound, plan_grasp,
-    plan_throw, side_grasp,
+    GraspGoal, GraspRequest, PlanOutcome, PlanParams, Planner, ThrowGoal, ThrowRequest, carry_lower_bound,
+    grasp_approach_feasible, plan_grasp, plan_throw, side_grasp,
 };
 use rand::{Rng, SeedableRng};
 use std::io::Write;
@@ -315,6 +315,10 @@ struct Tally {
     /// Throws: the carry's lower bound over the straight line, per problem with a path found
     /// (see `carry_lower_bound`).
     bounds: Vec<f64>,
+    /// Grasps: placements whose grasp also has its final approach (`grasp_approach_feasible`),
+    /// and the plans found among them.
+    feasible_approach: usize,
+    found_approach: usize,
 }
 
 impl Tally {
@@ -330,6 +334,11 @@ impl Tally {
             "path_ratio_median": percentile(&r, 0.5), "path_ratio_p95": percentile(&r, 0.95),
             "recheck_collision_free": self.recheck_free, "failures": self.reasons,
         });
+        if self.feasible_approach > 0 {
+            j["feasible_with_approach"] = self.feasible_approach.into();
+            j["found_with_approach"] = self.found_approach.into();
+            j["success_rate_with_approach"] = (self.found_approach as f64 / self.feasible_approach as f64).into();
+        }
         if !self.bounds.is_empty() {
             let mut b = self.bounds.clone();
             b.sort_by(f64::total_cmp);
@@ -362,6 +371,7 @@ pub fn bench_plan(a: BenchPlanArgs) -> anyhow::Result<u8> {
     let mut grasp: Vec<Tally> = planners.iter().map(|_| Tally::default()).collect();
     let mut throw: Vec<Tally> = planners.iter().map(|_| Tally::default()).collect();
     let mut feasible = 0;
+    let mut feasible_approach = 0;
     // the table top's footprint, for the throw's lower bound of the tcp path
     let footprint = statics.iter().find(|o| o.name == "table_top").and_then(|o| match o.kind {
         kinect_grasp::kinematics::ShapeKind::Box { half } if o.pose.rotation.angle() < 1e-9 => {
@@ -387,10 +397,14 @@ pub fn bench_plan(a: BenchPlanArgs) -> anyhow::Result<u8> {
             continue;
         }
         feasible += 1;
+        // and the final approach: the hand backs off from the grasp along -v
+        let with_approach = grasp_approach_feasible(&world, &start, &goal, target, &params, 16, &mut check_rng).is_ok();
+        feasible_approach += usize::from(with_approach);
         for (k, &planner) in planners.iter().enumerate() {
             let mut prng = rand_chacha::ChaCha8Rng::seed_from_u64(i as u64 * 7 + k as u64);
             let g = &mut grasp[k];
             g.feasible += 1;
+            g.feasible_approach += usize::from(with_approach);
             let out = plan_grasp(&world, &GraspRequest { start, goal, target }, planner, &params, &mut prng);
             let plan = match out {
                 PlanOutcome::Found(p) => p,
@@ -410,6 +424,7 @@ pub fn bench_plan(a: BenchPlanArgs) -> anyhow::Result<u8> {
                 }
             };
             g.found += 1;
+            g.found_approach += usize::from(with_approach);
             g.times_ms.push(plan.stats.time_ms);
             g.ratios.push(plan.stats.tcp_path_length_m / plan.stats.straight_line_m.max(1e-9));
             if plan.recheck(&world, 0.002, 0.001).is_none() {
@@ -459,6 +474,7 @@ pub fn bench_plan(a: BenchPlanArgs) -> anyhow::Result<u8> {
     let mut report = serde_json::Map::new();
     report.insert("n".into(), a.n.into());
     report.insert("feasible".into(), feasible.into());
+    report.insert("feasible_with_approach".into(), feasible_approach.into());
     let mut all_ok = true;
     for (k, p) in planners.iter().enumerate() {
         let mut j = grasp[k].json();
@@ -470,7 +486,10 @@ pub fn bench_plan(a: BenchPlanArgs) -> anyhow::Result<u8> {
     if a.json {
         println!("{}", serde_json::Value::Object(report));
     } else {
-        println!("{} placements, {} with a collision-free IK solution of the grasp pose", a.n, feasible);
+        println!(
+            "{} placements, {} with a collision-free IK solution of the grasp pose, {} of them with the final approach",
+            a.n, feasible, feasible_approach
+        );
         for (k, p) in planners.iter().enumerate() {
             for (what, t) in [("grasp", &grasp[k]), ("throw", &throw[k])] {
                 let j = t.json();
@@ -488,6 +507,24 @@ pub fn bench_plan(a: BenchPlanArgs) -> anyhow::Result<u8> {
                     t.found,
                     j["failures"],
                 );
+                if t.feasible_approach > 0 {
+                    println!(
+                        "{:9} {what}: of the {} with the final approach found {} ({:.1}%)",
+                        "",
+                        t.feasible_approach,
+                        t.found_approach,
+                        100.0 * t.found_approach as f64 / t.feasible_approach as f64
+                    );
+                }
+                if !t.bounds.is_empty() {
+                    println!(
+                        "{:9} {what}: lower bound of the tcp path / straight line median {:.3} (p95 {:.3}), above 1.3 for {}",
+                        "",
+                        j["path_bound_median"].as_f64().unwrap_or(f64::NAN),
+                        j["path_bound_p95"].as_f64().unwrap_or(f64::NAN),
+                        j["path_bound_over_1_3"],
+                    );
+                }
             }
         }
     }

@@ -884,6 +884,54 @@ pub fn grasp_feasible<R: Rng>(
     if out.is_empty() { Err(last) } else { Ok(out) }
 }
 
+/// [`grasp_feasible`] that also asks for the final approach: of up to 4 IK solutions per grasp
+/// orientation, one from which the hand backs off at least `min_approach_distance` straight
+/// along −v, collision free with the approach's check. No planner reaches a grasp without one
+/// (a neighbour right behind the hand, say), whatever its budget.
+pub fn grasp_approach_feasible<R: Rng>(
+    world: &CollisionWorld,
+    start: &JointVector,
+    goal: &GraspGoal,
+    target: Option<ObstacleId>,
+    params: &PlanParams,
+    random_seeds: usize,
+    rng: &mut R,
+) -> Result<(), (UnreachableReason, String)> {
+    if !goal.is_valid() || !valid_start(world, start) {
+        return Err((UnreachableReason::InvalidInput, "non-finite target or start".into()));
+    }
+    let (_, approach) = grasp_checks(params, goal, target, params.approach_distance);
+    let deadline = Instant::now() + params.time_budget;
+    let n = (params.approach_distance / params.cartesian_step.max(1e-4)).ceil().max(1.0);
+    let mut last = (UnreachableReason::Ik, String::from("no IK solution of the grasp pose"));
+    for rot in goal.orientations().iter() {
+        match ik_solutions(world, params, &goal.grasp_pose(rot), &[*start], random_seeds, &approach, 4, deadline, rng) {
+            Ok(qs) => {
+                let back = Pose::from_parts(
+                    nalgebra::Translation3::from(goal.pre_grasp_point(params.approach_distance)),
+                    *rot,
+                );
+                for q in &qs {
+                    let (retreat, _) = cartesian_partial(world, params, q, &back, &approach);
+                    if params.approach_distance * retreat.len() as f64 / n + 1e-9 >= params.min_approach_distance {
+                        return Ok(());
+                    }
+                }
+                last = (
+                    UnreachableReason::Collision,
+                    format!("the hand cannot back off {:.3} m from the grasp along -v", params.min_approach_distance),
+                );
+            }
+            Err(e) => {
+                if last.0 != UnreachableReason::Collision {
+                    last = e;
+                }
+            }
+        }
+    }
+    Err(last)
+}
+
 /// Plans from `req.start` to the grasp (see the module docs).
 pub fn plan_grasp<R: Rng>(
     world: &CollisionWorld,
@@ -1507,6 +1555,33 @@ mod tests {
             let at = fk(w.arm(), &t.end()).translation.vector;
             assert!((at - req.goal.point).norm() < 1e-3, "{planner:?}: throw ends at {at:?}");
         }
+    }
+
+    /// A neighbour beside the hand's way back (a bench placement): the grasp pose has a
+    /// collision-free IK solution, but the hand cannot back off along −v from it, so the
+    /// approach check says no, and neither planner finds a plan; without the neighbour it says
+    /// yes.
+    #[test]
+    fn the_approach_check_finds_a_grasp_no_planner_can_approach() {
+        let jar = Obstacle::upright_cylinder("target", -0.582, 0.143, 0.530, 0.0425, 0.11);
+        let other = Obstacle::upright_cylinder("other", -0.422, 0.054, 0.530, 0.0425, 0.11);
+        let goal = side_grasp(&jar).expect("side grasp");
+        let p = PlanParams::default();
+        let start = JointVector::zeros();
+        let w = world(&[jar.clone(), other]);
+        let target = w.obstacle_id("target");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        assert!(grasp_feasible(&w, &start, &goal, target, &p, 16, &mut rng).is_ok());
+        let no = grasp_approach_feasible(&w, &start, &goal, target, &p, 16, &mut rng);
+        assert!(matches!(&no, Err((UnreachableReason::Collision, d)) if d.contains("back off")), "{no:?}");
+        for planner in [Planner::Workspace, Planner::Joint] {
+            let req = GraspRequest { start, goal, target };
+            let out = plan_grasp(&w, &req, planner, &p, &mut rng);
+            assert!(matches!(out, PlanOutcome::Unreachable(_)), "{planner:?} found a plan");
+        }
+        let alone = world(&[jar]);
+        let target = alone.obstacle_id("target");
+        assert!(grasp_approach_feasible(&alone, &start, &goal, target, &p, 16, &mut rng).is_ok());
     }
 
     /// The two-tree link keeps the tcp near the straight line: a joint motion that swings the
