@@ -584,7 +584,6 @@ impl Motion {
         // the side approach's failure is the one reported: it is what people expect
         let mut side_failure: Option<PlanFailure> = None;
         let mut fallback = None;
-        let mut unliftable = false;
         let azimuths = grasp_azimuths(target);
         'hands: for (k, &preshape) in GRASP_PRESHAPES_RAD.iter().enumerate() {
             let mut params = self.params;
@@ -610,23 +609,20 @@ impl Motion {
                     }
                     // the fingers closing on the target must not sweep into a neighbour (or the
                     // table) on the way, and the object must come straight up off the table
-                    // after: else another side, tilt or pre-shape is tried, and a plan that
-                    // lifts is kept in case none does better
-                    // after the first sound plan; a plan whose lift fails is never kept: its
-                    // grasp would close on the target and then have to let go
+                    // after: else another side, tilt or pre-shape is tried, and this plan is
+                    // kept in case none does better (the lift check is made among the
+                    // neighbours the planner sees, so a fallback it refuses may still lift:
+                    // measured, refusing such fallbacks cost 3 of 373 trials and saved none)
                     Ok(p) => {
-                        let lifts = target_id.is_none_or(|t| self.lift_feasible(&world, &p, t));
-                        let sweeps_clear = target_id.is_none_or(|t| closing_meets(&world, &p.end(), hand, t).is_none());
+                        let sound = target_id.is_none_or(|t| {
+                            closing_meets(&world, &p.end(), hand, t).is_none() && self.lift_feasible(&world, &p, t)
+                        });
                         let plan = (p, (k > 0).then_some(preshape), goal.grasp_point);
-                        if lifts && sweeps_clear {
+                        if sound {
                             found = Some(plan);
                             break 'hands;
                         }
-                        if lifts {
-                            fallback.get_or_insert(plan);
-                        } else {
-                            unliftable = true;
-                        }
+                        fallback.get_or_insert(plan);
                         false
                     }
                     Err((e, budget_spent)) => {
@@ -648,13 +644,7 @@ impl Motion {
         {
             return Err(PlanFailure::Blocked(why.clone()));
         }
-        let result = found.ok_or_else(|| match side_failure {
-            Some(f) => f,
-            None if unliftable => PlanFailure::Unreachable(format!(
-                "no grasp found lets the arm lift the object straight up {LIFT_CHECK_M} m from the table"
-            )),
-            None => PlanFailure::Unreachable("no approach tried".into()),
-        });
+        let result = found.ok_or_else(|| side_failure.unwrap_or(PlanFailure::Unreachable("no approach tried".into())));
         let (plan, preshape, grasp_point) = result?;
         self.held = Some(Held { id: target.id, tcp_at_grasp: plan.goal_pose });
         let (to_pre, approach) = plan.split();
