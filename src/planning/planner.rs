@@ -884,6 +884,24 @@ pub fn grasp_feasible<R: Rng>(
     if out.is_empty() { Err(last) } else { Ok(out) }
 }
 
+/// How far (m) the hand backs off from the grasp solution `q` straight along −v (up to
+/// `approach_distance`, orientation `rot`, checked with `cfg`), the joint path of the way back
+/// (grasp side first), and why it stopped short, if it did.
+#[allow(clippy::type_complexity)]
+fn back_off(
+    world: &CollisionWorld,
+    p: &PlanParams,
+    q: &JointVector,
+    goal: &GraspGoal,
+    rot: &Rot,
+    cfg: &CheckConfig,
+) -> (f64, Vec<JointVector>, Option<(ExtendFailure, Option<Collision>)>) {
+    let back = Pose::from_parts(nalgebra::Translation3::from(goal.pre_grasp_point(p.approach_distance)), *rot);
+    let (retreat, fail) = cartesian_partial(world, p, q, &back, cfg);
+    let n = (p.approach_distance / p.cartesian_step.max(1e-4)).ceil().max(1.0);
+    (p.approach_distance * retreat.len() as f64 / n, retreat, fail)
+}
+
 /// [`grasp_feasible`] that also asks for the final approach: of up to 4 IK solutions per grasp
 /// orientation, one from which the hand backs off at least `min_approach_distance` straight
 /// along −v, collision free with the approach's check. No planner reaches a grasp without one
@@ -902,20 +920,15 @@ pub fn grasp_approach_feasible<R: Rng>(
     }
     let (_, approach) = grasp_checks(params, goal, target, params.approach_distance);
     let deadline = Instant::now() + params.time_budget;
-    let n = (params.approach_distance / params.cartesian_step.max(1e-4)).ceil().max(1.0);
     let mut last = (UnreachableReason::Ik, String::from("no IK solution of the grasp pose"));
     for rot in goal.orientations().iter() {
         match ik_solutions(world, params, &goal.grasp_pose(rot), &[*start], random_seeds, &approach, 4, deadline, rng) {
             Ok(qs) => {
-                let back = Pose::from_parts(
-                    nalgebra::Translation3::from(goal.pre_grasp_point(params.approach_distance)),
-                    *rot,
-                );
-                for q in &qs {
-                    let (retreat, _) = cartesian_partial(world, params, q, &back, &approach);
-                    if params.approach_distance * retreat.len() as f64 / n + 1e-9 >= params.min_approach_distance {
-                        return Ok(());
-                    }
+                if qs
+                    .iter()
+                    .any(|q| back_off(world, params, q, goal, rot, &approach).0 + 1e-9 >= params.min_approach_distance)
+                {
+                    return Ok(());
                 }
                 last = (
                     UnreachableReason::Collision,
@@ -1013,11 +1026,7 @@ pub fn plan_grasp<R: Rng>(
         let grasp_pose = goal.grasp_pose(&rots[r]);
         match ik_solutions(world, p, &grasp_pose, &[req.start], p.ik_seeds, &approach_cfg, 1, deadline, rng) {
             Ok(qs) => {
-                let back =
-                    Pose::from_parts(nalgebra::Translation3::from(goal.pre_grasp_point(p.approach_distance)), rots[r]);
-                let (retreat, fail) = cartesian_partial(world, p, &qs[0], &back, &approach_cfg);
-                let n = (p.approach_distance / p.cartesian_step.max(1e-4)).ceil().max(1.0);
-                let standoff = p.approach_distance * retreat.len() as f64 / n;
+                let (standoff, retreat, fail) = back_off(world, p, &qs[0], &goal, &rots[r], &approach_cfg);
                 if standoff + 1e-9 < p.min_approach_distance {
                     let c = fail.and_then(|f| f.1).map(|c| format!(": {c}")).unwrap_or_default();
                     why = (

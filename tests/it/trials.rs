@@ -6,11 +6,12 @@
 use super::common::*;
 use std::path::Path;
 
-/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit 668756d: 492/500 =
-/// 0.984 (Wilson 95 %: 0.969..0.992; at 1d455a5 it was 491/500 = 0.982, at e4b14ba 489/500 =
-/// 0.978, at 13a89f0 461/500 = 0.922). The gate's own 30 trials (that batch's first 30) scored
-/// 30/30 at 668756d; the floor is 0.934, i.e. 29 of 30 (28 of 30 is 0.933).
-const RATE_500: f64 = 0.984;
+/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit 3be2779: 493/500 =
+/// 0.986 (Wilson 95 %: 0.971..0.993; at 668756d it was 492/500 = 0.984, at 1d455a5 491/500 =
+/// 0.982, at e4b14ba 489/500 = 0.978, at 13a89f0 461/500 = 0.922). The gate's own 30 trials
+/// (that batch's first 30) scored 30/30 at 3be2779; the floor is 0.936, i.e. 29 of 30 (28 of 30
+/// is 0.933).
+const RATE_500: f64 = 0.986;
 /// Trials in the gate and its batch seed.
 const N: usize = 30;
 const SEED: &str = "1";
@@ -75,4 +76,30 @@ fn fixed_seed_trials_hold_the_measured_success_rate_and_are_deterministic() {
         assert_eq!(outcome(x), outcome(y), "trial {} differs between --jobs 2 and --jobs 1", x["trial"]);
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A grasp whose lift cannot be planned is let go and tried once more from a re-detection, as
+/// a grasp that did not hold. In trial 337563711021718535 (batch seed 1, trial 81) the hand
+/// closes on a box at the table's far corner, where the planned grasp leaves the base joint
+/// 0.04 rad from its stop and no straight lift exists; the box is let go, seen again, taken with
+/// a pre-shaped hand and thrown. Until the retry, this trial failed with "no lift path". (On
+/// another CPU the rendered frames may differ in their last bits and the trial take another
+/// course; then it must still succeed, and any failed lift must still be retried.)
+#[test]
+fn a_grasp_that_cannot_be_lifted_is_retried_from_a_re_detection() {
+    let o = std::process::Command::new(bin())
+        .args(["trials", "--replay", "337563711021718535", "--events"])
+        .output()
+        .expect("runs");
+    let out = String::from_utf8_lossy(&o.stdout);
+    let record: serde_json::Value =
+        serde_json::from_str(out.lines().find(|l| l.starts_with('{')).expect("the trial's record")).expect("JSON");
+    assert_eq!(record["success"], true, "{out}");
+    assert!(o.status.success(), "exit {:?}", o.status);
+    let lift_failed: Vec<&str> = out.lines().filter(|l| l.contains("no lift path")).collect();
+    assert!(
+        lift_failed.iter().all(|l| l.contains("will retry from a re-detection")),
+        "a failed lift must be retried: {lift_failed:?}"
+    );
+    println!("failed lifts in the trial: {}", lift_failed.len());
 }
