@@ -548,8 +548,7 @@ fn workspace_attempt<R: Rng>(
         Found::Goal(nodes, s) => (nodes.into_iter().map(|n| n.q).collect(), s),
         Found::Linked(nodes) => (nodes.into_iter().map(|n| n.q).collect(), suffix.to_vec()),
     });
-    let (stats, timed_out) = (r.stats, r.timed_out);
-    accumulate(fails, &stats, timed_out, last_collision.into_inner(), approach_ik, approach_collision);
+    accumulate(fails, &r.stats, r.timed_out, last_collision.into_inner(), approach_ik, approach_collision);
     found
 }
 
@@ -864,6 +863,22 @@ pub fn grasp_feasible<R: Rng>(
     random_seeds: usize,
     rng: &mut R,
 ) -> Result<Vec<(usize, JointVector)>, (UnreachableReason, String)> {
+    grasp_solutions(world, start, goal, target, params, random_seeds, 1, rng)
+}
+
+/// Up to `want` collision-free IK solutions of the grasp pose per roll (index into
+/// `goal.orientations()`), with the approach's check; or why there is none.
+#[allow(clippy::too_many_arguments)]
+fn grasp_solutions<R: Rng>(
+    world: &CollisionWorld,
+    start: &JointVector,
+    goal: &GraspGoal,
+    target: Option<ObstacleId>,
+    params: &PlanParams,
+    random_seeds: usize,
+    want: usize,
+    rng: &mut R,
+) -> Result<Vec<(usize, JointVector)>, (UnreachableReason, String)> {
     if !goal.is_valid() || !valid_start(world, start) {
         return Err((UnreachableReason::InvalidInput, "non-finite target or start".into()));
     }
@@ -872,7 +887,17 @@ pub fn grasp_feasible<R: Rng>(
     let mut out = Vec::new();
     let mut last = (UnreachableReason::Ik, String::new());
     for (r, rot) in goal.orientations().iter().enumerate() {
-        match ik_solutions(world, params, &goal.grasp_pose(rot), &[*start], random_seeds, &approach, 1, deadline, rng) {
+        match ik_solutions(
+            world,
+            params,
+            &goal.grasp_pose(rot),
+            &[*start],
+            random_seeds,
+            &approach,
+            want,
+            deadline,
+            rng,
+        ) {
             Ok(qs) => out.extend(qs.into_iter().map(|q| (r, q))),
             Err(e) => {
                 if e.0 == UnreachableReason::Collision || last.1.is_empty() {
@@ -915,34 +940,19 @@ pub fn grasp_approach_feasible<R: Rng>(
     random_seeds: usize,
     rng: &mut R,
 ) -> Result<(), (UnreachableReason, String)> {
-    if !goal.is_valid() || !valid_start(world, start) {
-        return Err((UnreachableReason::InvalidInput, "non-finite target or start".into()));
-    }
+    let qs = grasp_solutions(world, start, goal, target, params, random_seeds, 4, rng)?;
     let (_, approach) = grasp_checks(params, goal, target, params.approach_distance);
-    let deadline = Instant::now() + params.time_budget;
-    let mut last = (UnreachableReason::Ik, String::from("no IK solution of the grasp pose"));
-    for rot in goal.orientations().iter() {
-        match ik_solutions(world, params, &goal.grasp_pose(rot), &[*start], random_seeds, &approach, 4, deadline, rng) {
-            Ok(qs) => {
-                if qs
-                    .iter()
-                    .any(|q| back_off(world, params, q, goal, rot, &approach).0 + 1e-9 >= params.min_approach_distance)
-                {
-                    return Ok(());
-                }
-                last = (
-                    UnreachableReason::Collision,
-                    format!("the hand cannot back off {:.3} m from the grasp along -v", params.min_approach_distance),
-                );
-            }
-            Err(e) => {
-                if last.0 != UnreachableReason::Collision {
-                    last = e;
-                }
-            }
-        }
+    let rots = goal.orientations();
+    if qs
+        .iter()
+        .any(|(r, q)| back_off(world, params, q, goal, &rots[*r], &approach).0 + 1e-9 >= params.min_approach_distance)
+    {
+        return Ok(());
     }
-    Err(last)
+    Err((
+        UnreachableReason::Collision,
+        format!("the hand cannot back off {:.3} m from the grasp along -v", params.min_approach_distance),
+    ))
 }
 
 /// Plans from `req.start` to the grasp (see the module docs).
