@@ -17,7 +17,7 @@ pub mod model;
 pub use fk::{ChainFrames, ChainState, chain_state, fk, fk_frames, fk_matrix};
 pub use ik::{
     IkOutcome, IkParams, IkTarget, Posture, StepMode, StepOutcome, StepParams, nullspace_projection, solve,
-    step_towards, step_towards_posture, target_error,
+    step_towards, step_towards_posture, target_error, twins,
 };
 pub use jacobian::{Jacobian, jacobian, jacobian_of_state};
 pub use joint_limits::{

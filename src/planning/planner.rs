@@ -95,6 +95,11 @@ pub struct PlanParams {
     pub smoothing_joint_weight: f64,
     /// Plans tried (the first plan and the re-plans): 2, as the paper.
     pub attempts: usize,
+    /// Throw plans tried, one per throw orientation (the nearest first): 4. The throw pose has
+    /// many orientations, each a different arm posture, and a tree that cannot reach one often
+    /// reaches the next; measured over `bench plan --n 200`'s throws, 2 found 128 of 138, 4
+    /// found 135 (the other 3 were lifts that failed).
+    pub throw_attempts: usize,
     /// Wall-clock budget of the whole plan, both attempts.
     pub time_budget: Duration,
     /// Throw goal tolerance: position, m.
@@ -150,6 +155,7 @@ impl Default for PlanParams {
             smoothing_budget: Duration::from_millis(10),
             smoothing_joint_weight: 0.05,
             attempts: 2,
+            throw_attempts: 4,
             time_budget: Duration::from_millis(500),
             throw_tolerance_position: 0.01,
             throw_tolerance_rotation: 0.05,
@@ -208,7 +214,7 @@ pub struct PlanStats {
     pub time_ms: f64,
     /// Tree iterations over all attempts.
     pub iterations: usize,
-    /// Attempts made (1 or 2).
+    /// Attempts made (1 or 2; a throw up to `PlanParams::throw_attempts`).
     pub attempts: usize,
     /// Joint-space length of the final path, rad.
     pub joint_path_length_rad: f64,
@@ -686,6 +692,16 @@ fn ik_solutions<R: Rng>(
         let d = last.map(|c| format!("every IK solution collides, e.g. {c}")).unwrap_or_default();
         Err((UnreachableReason::Collision, d))
     }
+}
+
+/// `qs` and their collision-free twins (`ik::twins`: every joint axis and the tcp where the
+/// solution has them), checked with `cfg`.
+fn with_twins(world: &CollisionWorld, qs: &[JointVector], cfg: &CheckConfig) -> Vec<JointVector> {
+    let mut out = qs.to_vec();
+    for q in qs {
+        out.extend(ik::twins(world.arm(), q).into_iter().filter(|t| world.check(t, cfg).is_none()));
+    }
+    out
 }
 
 /// The joint vector of `qs` nearest to `q` (largest joint difference).
@@ -1224,21 +1240,36 @@ pub fn plan_throw<R: Rng>(
         return no_plan(UnreachableReason::StartInCollision, format!("the start collides: {c}"), t0, &none, 0);
     }
     let t_start = fk(arm, &req.start);
-    let lifted = Pose::from_parts(
-        nalgebra::Translation3::from(t_start.translation.vector + Vec3::z() * p.lift_height),
-        t_start.rotation,
-    );
-    let lift = match if p.lift_height > 0.0 {
-        cartesian_segment(world, p, &req.start, &lifted, &lift_cfg)
-    } else {
-        Ok(Vec::new())
-    } {
+    // a straight lift the arm cannot make in full (stretched out at the table's far side, the
+    // elbow straightens before the top) is made to half or a quarter of the height, as the
+    // closed loop's own lift is (`task::pipeline`); the tree starts wherever it ends and keeps
+    // its margin from the table
+    let mut lift = Ok(Vec::new());
+    if p.lift_height > 0.0 {
+        for h in [p.lift_height, 0.5 * p.lift_height, 0.25 * p.lift_height] {
+            let lifted = Pose::from_parts(
+                nalgebra::Translation3::from(t_start.translation.vector + Vec3::z() * h),
+                t_start.rotation,
+            );
+            lift = cartesian_segment(world, p, &req.start, &lifted, &lift_cfg);
+            if lift.is_ok() {
+                break;
+            }
+        }
+    }
+    let lift = match lift {
         Ok(s) => s,
         Err((k, c)) => {
             let reason =
                 if k == ExtendFailure::Collision { UnreachableReason::Collision } else { UnreachableReason::Ik };
             let c = c.map(|c| format!(": {c}")).unwrap_or_default();
-            return no_plan(reason, format!("the lift off the support fails{c}"), t0, &none, 0);
+            return no_plan(
+                reason,
+                format!("the lift off the support fails, even at a quarter of its height{c}"),
+                t0,
+                &none,
+                0,
+            );
         }
     };
     let root = lift.last().copied().unwrap_or(req.start);
@@ -1247,28 +1278,16 @@ pub fn plan_throw<R: Rng>(
     let checks = Checks { tree: carry, zone: None };
     let root_rot = fk(arm, &root).rotation;
     let rots = throw_orientations(world, &g, &root_rot, p.throw_tilt, p.throw_roll);
-    let mut feasible: Vec<(usize, Vec<JointVector>)> = Vec::new();
     let mut why = (UnreachableReason::Ik, String::from("no throw orientation within the arm's reach"));
-    let want = 3;
-    for (ri, rot) in rots.iter().enumerate() {
-        if feasible.len() >= p.attempts.max(1) || Instant::now() >= deadline {
-            break;
-        }
-        let pose = Pose::from_parts(nalgebra::Translation3::from(g.point), *rot);
-        match ik_solutions(world, p, &pose, &[root], 1, &carry, want, deadline, rng) {
-            Ok(qs) => feasible.push((ri, qs)),
-            Err(e) => {
-                if e.0 == UnreachableReason::Collision || why.0 != UnreachableReason::Collision {
-                    why = e;
-                }
-            }
-        }
-    }
-    if feasible.is_empty() {
-        return no_plan(why.0, why.1, t0, &none, 0);
-    }
+    // each attempt takes the next orientation with IK solutions: from the lifted start and from 4
+    // random seeds, up to 6 (the trees' goal is the one nearest the start, twins included), found
+    // when its attempt comes; when fewer orientations have solutions than there are attempts,
+    // those are tried again in turn
+    let (random_seeds, want) = (4, 6);
+    let attempts = p.throw_attempts.max(1);
+    let mut feasible: Vec<(usize, Vec<JointVector>)> = Vec::new();
+    let mut next_rot = 0;
     let mut fails = Failures::default();
-    let attempts = p.attempts.max(1);
     for attempt in 0..attempts {
         let now = Instant::now();
         if now >= deadline {
@@ -1276,7 +1295,26 @@ pub fn plan_throw<R: Rng>(
             break;
         }
         let attempt_deadline = now + (deadline - now) / (attempts - attempt) as u32;
-        let (ri, qs) = &feasible[attempt % feasible.len()];
+        let mut fresh = None;
+        while fresh.is_none() && next_rot < rots.len() && Instant::now() < deadline {
+            let pose = Pose::from_parts(nalgebra::Translation3::from(g.point), rots[next_rot]);
+            match ik_solutions(world, p, &pose, &[root], random_seeds, &carry, want, deadline, rng) {
+                Ok(qs) => {
+                    feasible.push((next_rot, qs));
+                    fresh = Some(feasible.len() - 1);
+                }
+                Err(e) => {
+                    if e.0 == UnreachableReason::Collision || why.0 != UnreachableReason::Collision {
+                        why = e;
+                    }
+                }
+            }
+            next_rot += 1;
+        }
+        if feasible.is_empty() {
+            return no_plan(why.0, why.1, t0, &none, 0);
+        }
+        let (ri, qs) = &feasible[fresh.unwrap_or(attempt % feasible.len())];
         let rot = rots[*ri];
         let goal_pose = Pose::from_parts(nalgebra::Translation3::from(g.point), rot);
         let found = match planner {
@@ -1292,8 +1330,9 @@ pub fn plan_throw<R: Rng>(
                         Err(None)
                     }
                 };
-                // the tree from the goal grows from the throw solution nearest the lifted start
-                nearest_joints(&root, qs).and_then(|q_goal| {
+                // the tree from the goal grows from the throw solution nearest the lifted start,
+                // among the solutions and their twins (the same arm, some roll turned by π)
+                nearest_joints(&root, &with_twins(world, qs, &carry)).and_then(|q_goal| {
                     workspace_attempt(
                         world,
                         p,
@@ -1310,7 +1349,11 @@ pub fn plan_throw<R: Rng>(
                 })
             }
             Planner::Joint => {
-                let goals: Vec<(JointVector, Vec<JointVector>)> = qs.iter().map(|q| (*q, Vec::new())).collect();
+                // the 3 solutions nearest the lifted start, twins included
+                let mut near = with_twins(world, qs, &carry);
+                near.sort_by(|a, b| (a - root).amax().total_cmp(&(b - root).amax()));
+                let goals: Vec<(JointVector, Vec<JointVector>)> =
+                    near.iter().take(3).map(|q| (*q, Vec::new())).collect();
                 joint_attempt(world, p, &root, &goals, &checks, attempt_deadline, rng, &mut fails)
             }
         };
