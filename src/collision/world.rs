@@ -3,7 +3,7 @@
 //! which margin applies, what is carried and what may be touched.
 
 use super::CollisionError;
-use super::convert::{pose_to_parry, vec_from_parry};
+use super::convert::{aabb_to_parry, pose_to_parry, vec_from_parry};
 use crate::kinematics::{ArmModel, HandConfig, ShapeKind, TreeJointKind};
 use crate::math::{ARM_DOF, JointVector, Pose, Vec3};
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
@@ -237,6 +237,31 @@ impl Hull {
                 Self { a: Vec3::zeros(), b: Vec3::zeros(), r: radius, exact: true, cylinder: None, cuboid: None }
             }
         }
+    }
+}
+
+impl Hull {
+    /// The axis-aligned box, grown by `margin`, of the shape this hull was made of with its
+    /// parry frame at `w`, in closed form: a cylinder of radius ρ and half length h along the
+    /// unit axis a has half extents `h|a_i| + ρ√(1 − a_i²)`, a box of half extents e turned by
+    /// R has `Σ_j |R_ij| e_j`, and a capsule or a sphere is its hull (the segment's box grown by
+    /// the radius). The same box as parry's `compute_aabb` (up to rounding), which finds the
+    /// cylinder's from six support points: this is what every check computes for every part.
+    fn world_aabb(&self, w: &Pose, margin: f64) -> Aabb {
+        let c = w.translation.vector;
+        let m = w.rotation.to_rotation_matrix().into_inner();
+        let e = if let Some((radius, half)) = self.cylinder {
+            let a = m.column(1);
+            Vec3::from_fn(|i, _| half * a[i].abs() + radius * (1.0 - a[i] * a[i]).max(0.0).sqrt())
+        } else if let Some(half) = self.cuboid {
+            Vec3::from_fn(|i, _| (0..3).map(|j| m[(i, j)].abs() * half[j]).sum())
+        } else {
+            let (a, b) = ((w * nalgebra::Point3::from(self.a)).coords, (w * nalgebra::Point3::from(self.b)).coords);
+            let g = Vec3::from_element(self.r + margin);
+            return aabb_to_parry(&(a.inf(&b) - g), &(a.sup(&b) + g));
+        };
+        let g = e.add_scalar(margin);
+        aabb_to_parry(&(c - g), &(c + g))
     }
 }
 
@@ -617,7 +642,7 @@ impl CollisionWorld {
         for r in &self.robot {
             let w = poses[r.link] * r.local;
             let p = pose_to_parry(&w);
-            bb.push(r.shape.compute_aabb(&p).loosened(m32));
+            bb.push(r.hull.world_aabb(&w, margin));
             wp.push(p);
             let (a, b) = ((w * nalgebra::Point3::from(r.hull.a)).coords, (w * nalgebra::Point3::from(r.hull.b)).coords);
             sph.push(((a + b) * 0.5, 0.5 * (b - a).norm() + r.hull.r));
@@ -626,8 +651,8 @@ impl CollisionWorld {
         }
         let carried = cfg.carried.map(|c| {
             let o = &self.obstacles[c.object.0];
-            let p = pose_to_parry(&(poses[self.tcp_link] * c.tcp_from_object * o.local));
-            (c, o, p, o.shape.compute_aabb(&p).loosened(m32))
+            let w = poses[self.tcp_link] * c.tcp_from_object * o.local;
+            (c, o, pose_to_parry(&w), o.hull.world_aabb(&w, margin))
         });
         let skip_obstacle = |j: usize| cfg.carried.is_some_and(|c| c.object.0 == j);
         let found = |d: f64| if d < margin { Some(d.max(0.0)) } else { None };
@@ -765,6 +790,44 @@ impl CollisionWorld {
 mod tests {
     use super::*;
     use std::path::PathBuf;
+
+    #[test]
+    fn closed_form_boxes_are_parrys_boxes() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let kinds = [
+            ShapeKind::Box { half: [0.08, 0.03, 0.1] },
+            ShapeKind::Cylinder { radius: 0.0375, half_length: 0.115 },
+            ShapeKind::Capsule { radius: 0.05, half_length: 0.2 },
+            ShapeKind::Sphere { radius: 0.07 },
+        ];
+        for kind in &kinds {
+            let (shape, fix) = parry_shape(kind);
+            let hull = Hull::of(kind);
+            for _ in 0..500 {
+                let pose = Pose::from_parts(
+                    nalgebra::Translation3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(0.0..1.5),
+                    ),
+                    nalgebra::UnitQuaternion::from_euler_angles(
+                        rng.random_range(-3.2..3.2),
+                        rng.random_range(-1.6..1.6),
+                        rng.random_range(-3.2..3.2),
+                    ),
+                );
+                let w = pose * fix;
+                let margin = 0.01;
+                let mine = hull.world_aabb(&w, margin);
+                let theirs = shape.compute_aabb(&pose_to_parry(&w)).loosened(margin as f32);
+                for k in 0..3 {
+                    assert!((mine.mins[k] - theirs.mins[k]).abs() < 2e-6, "{kind:?} {k}: {mine:?} vs {theirs:?}");
+                    assert!((mine.maxs[k] - theirs.maxs[k]).abs() < 2e-6, "{kind:?} {k}: {mine:?} vs {theirs:?}");
+                }
+            }
+        }
+    }
 
     fn arm() -> ArmModel {
         ArmModel::from_urdf_file(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/powercube_lwa3_bh8.urdf"))
