@@ -299,12 +299,23 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         opts.verbose,
                     ));
                 } else if t - idle_since > 3.0 && person_done(&person, t) {
-                    log_event(
-                        &mut report,
-                        Event::new(t, TaskState::Idle, None, "table clear; waiting at the zero pose"),
-                        opts.verbose,
-                    );
-                    break;
+                    // the last job was skipped where the arm stood (after a throw): home first
+                    if (q_now - JointVector::zeros()).amax() > AT_ZERO_RAD {
+                        match start_zero(&q_now, t, &mut motion, &known, &mut report, &mut prof, opts.verbose) {
+                            Ok(p) => new_phase = Some(p),
+                            Err(why) => {
+                                report.aborted = Some((FailureStage::Planning, why));
+                                break;
+                            }
+                        }
+                    } else {
+                        log_event(
+                            &mut report,
+                            Event::new(t, TaskState::Idle, None, "table clear; waiting at the zero pose"),
+                            opts.verbose,
+                        );
+                        break;
+                    }
                 }
             }
             Phase::Following { follower, then, state } => {
@@ -630,6 +641,11 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
             });
         }
     }
+    // a run cut short says why in its log
+    if let Some((stage, why)) = report.aborted.clone() {
+        let e = Event::new(sim.time(), state_of(&phase), None, format!("run stopped ({stage:?}): {why}"));
+        log_event(&mut report, e, opts.verbose);
+    }
     // targets still waiting or in hand when the run ended
     if let Some(j) = current.take() {
         report
@@ -673,6 +689,10 @@ fn sim_step(
 
 /// Two estimates of objects' base centres closer than this (m) are of the same object.
 const NEAR_M: f64 = 0.06;
+
+/// The arm is at the zero pose when no joint is farther from 0 than this, rad (the servos hold
+/// it within about 2 mrad).
+const AT_ZERO_RAD: f64 = 0.02;
 
 /// The motions that stop while something moves in view and are checked against objects seen
 /// after they were planned: the reach, the final approach, the carry to the bin, the way home.
