@@ -644,11 +644,11 @@ pub fn target_error(arm: &ArmModel, q: &JointVector, target: &IkTarget) -> (f64,
 /// links are only turned half a turn about their own axes. The triples tried start at joints 1,
 /// 3 and 5 (shoulder, elbow, wrist; composed, up to 7 twins). A twin is kept only when it is
 /// within the joint limits (rolls wrapped into [−π, π]) and FK confirms it: every joint origin
-/// and axis line (a pitch axis turns to point the other way), and the tcp pose, within 1e-9 of `q`'s (an arm whose chain is not of this kind
-/// has none). The twins of a goal differ from it by π in some roll: a planner that has to move
-/// continuously from a start is offered the twin nearest it.
+/// and axis line (a pitch axis turns to point the other way), and the tcp pose, within 1e-9 of
+/// `q`'s (an arm whose chain is not of this kind has none). The twins of a goal differ from it
+/// by π in some roll: a planner that has to move continuously from a start is offered the twin
+/// nearest it.
 pub fn twins(arm: &ArmModel, q: &JointVector) -> Vec<JointVector> {
-    let n = q.len();
     let reference = chain_state(arm, q);
     let wrap = |x: f64| {
         let y = (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
@@ -657,24 +657,19 @@ pub fn twins(arm: &ArmModel, q: &JointVector) -> Vec<JointVector> {
     let mut out = Vec::new();
     for mask in 1u32..8 {
         let mut t = *q;
-        let mut usable = true;
+        // the triples 1-2-3, 3-4-5, 5-6-7 of the 7-joint vector
         for (bit, i) in [0usize, 2, 4].into_iter().enumerate() {
-            if mask & (1 << bit) == 0 {
-                continue;
+            if mask & (1 << bit) != 0 {
+                t[i] = wrap(t[i] + std::f64::consts::PI);
+                t[i + 1] = -t[i + 1];
+                t[i + 2] = wrap(t[i + 2] + std::f64::consts::PI);
             }
-            if i + 2 >= n {
-                usable = false;
-                break;
-            }
-            t[i] = wrap(t[i] + std::f64::consts::PI);
-            t[i + 1] = -t[i + 1];
-            t[i + 2] = wrap(t[i + 2] + std::f64::consts::PI);
         }
-        if !usable || !arm.within_limits(&t) {
+        if !arm.within_limits(&t) {
             continue;
         }
         let c = chain_state(arm, &t);
-        let same = (0..n).all(|k| {
+        let same = (0..t.len()).all(|k| {
             let (a, b) = (c.axes[k], reference.axes[k]);
             (c.origins[k] - reference.origins[k]).norm() < 1e-9 && ((a - b).norm() < 1e-9 || (a + b).norm() < 1e-9)
         }) && (c.tcp_position - reference.tcp_position).norm() < 1e-9

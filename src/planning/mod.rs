@@ -22,9 +22,9 @@ pub mod timing;
 pub use goal_region::{GraspGoal, PhiParams, phi, side_grasp};
 pub use path::carry_lower_bound;
 pub use planner::{
-    GraspRequest, Plan, PlanOutcome, PlanParams, PlanStats, Planner, ThrowGoal, ThrowRequest, Unreachable,
-    UnreachableReason, grasp_approach_feasible, grasp_feasible, plan_escape, plan_grasp, plan_lift, plan_throw,
-    plan_to_joints,
+    GraspRequest, LIFT_FRACTIONS, Plan, PlanOutcome, PlanParams, PlanStats, Planner, ThrowGoal, ThrowRequest,
+    Unreachable, UnreachableReason, grasp_approach_feasible, grasp_feasible, plan_escape, plan_grasp, plan_lift,
+    plan_throw, plan_to_joints,
 };
 pub use timing::{TimingParams, Trajectory, TrajectoryPoint};
 

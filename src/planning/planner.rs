@@ -97,8 +97,9 @@ pub struct PlanParams {
     pub attempts: usize,
     /// Throw plans tried, one per throw orientation (the nearest first): 4. The throw pose has
     /// many orientations, each a different arm posture, and a tree that cannot reach one often
-    /// reaches the next; measured over `bench plan --n 200`'s throws, 2 found 128 of 138, 4
-    /// found 135 (the other 3 were lifts that failed).
+    /// reaches the next; measured over `bench plan --n 200`'s throws before the partial lift
+    /// ([`LIFT_FRACTIONS`]), 2 found 128 of 138 and 4 found 135 (the other 3 were lifts that
+    /// failed); with it, 4 find 136.
     pub throw_attempts: usize,
     /// Wall-clock budget of the whole plan, both attempts.
     pub time_budget: Duration,
@@ -172,6 +173,12 @@ impl Default for PlanParams {
         }
     }
 }
+
+/// The heights a straight lift after a grasp is tried at, as fractions of the height wanted,
+/// in turn: a lift the arm cannot make in full (stretched out at the table's far side, the
+/// elbow straightens before the top) is made to half or a quarter of it. Used by
+/// [`plan_throw`]'s own lift and by the closed loop's lift.
+pub const LIFT_FRACTIONS: [f64; 3] = [1.0, 0.5, 0.25];
 
 /// Plan to a side grasp.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -704,9 +711,10 @@ fn with_twins(world: &CollisionWorld, qs: &[JointVector], cfg: &CheckConfig) -> 
     out
 }
 
-/// The joint vector of `qs` nearest to `q` (largest joint difference).
-fn nearest_joints(q: &JointVector, qs: &[JointVector]) -> Option<JointVector> {
-    qs.iter().min_by(|a, b| (*a - q).amax().total_cmp(&(*b - q).amax())).copied()
+/// `qs` nearest to `q` first (largest joint difference; equally near ones keep their order).
+fn nearest_first(q: &JointVector, mut qs: Vec<JointVector>) -> Vec<JointVector> {
+    qs.sort_by(|a, b| (a - q).amax().total_cmp(&(b - q).amax()));
+    qs
 }
 
 fn elapsed_ms(t0: Instant) -> f64 {
@@ -1240,13 +1248,11 @@ pub fn plan_throw<R: Rng>(
         return no_plan(UnreachableReason::StartInCollision, format!("the start collides: {c}"), t0, &none, 0);
     }
     let t_start = fk(arm, &req.start);
-    // a straight lift the arm cannot make in full (stretched out at the table's far side, the
-    // elbow straightens before the top) is made to half or a quarter of the height, as the
-    // closed loop's own lift is (`task::pipeline`); the tree starts wherever it ends and keeps
-    // its margin from the table
+    // the lift at each of LIFT_FRACTIONS of its height in turn; the tree starts wherever it ends
+    // and keeps its margin from the table
     let mut lift = Ok(Vec::new());
     if p.lift_height > 0.0 {
-        for h in [p.lift_height, 0.5 * p.lift_height, 0.25 * p.lift_height] {
+        for h in LIFT_FRACTIONS.map(|f| f * p.lift_height) {
             let lifted = Pose::from_parts(
                 nalgebra::Translation3::from(t_start.translation.vector + Vec3::z() * h),
                 t_start.rotation,
@@ -1332,7 +1338,7 @@ pub fn plan_throw<R: Rng>(
                 };
                 // the tree from the goal grows from the throw solution nearest the lifted start,
                 // among the solutions and their twins (the same arm, some roll turned by π)
-                nearest_joints(&root, &with_twins(world, qs, &carry)).and_then(|q_goal| {
+                nearest_first(&root, with_twins(world, qs, &carry)).first().copied().and_then(|q_goal| {
                     workspace_attempt(
                         world,
                         p,
@@ -1350,10 +1356,11 @@ pub fn plan_throw<R: Rng>(
             }
             Planner::Joint => {
                 // the 3 solutions nearest the lifted start, twins included
-                let mut near = with_twins(world, qs, &carry);
-                near.sort_by(|a, b| (a - root).amax().total_cmp(&(b - root).amax()));
-                let goals: Vec<(JointVector, Vec<JointVector>)> =
-                    near.iter().take(3).map(|q| (*q, Vec::new())).collect();
+                let goals: Vec<(JointVector, Vec<JointVector>)> = nearest_first(&root, with_twins(world, qs, &carry))
+                    .into_iter()
+                    .take(3)
+                    .map(|q| (q, Vec::new()))
+                    .collect();
                 joint_attempt(world, p, &root, &goals, &checks, attempt_deadline, rng, &mut fails)
             }
         };

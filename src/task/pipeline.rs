@@ -713,10 +713,10 @@ impl Motion {
         let c = self.carried_in(&world, carried);
         let support = world.obstacle_id("table_top");
         // a straight lift the wrist cannot make in full is made in part (the lift over the
-        // neighbours, then `dz`, half and a quarter of it): the throw plan starts from wherever
-        // it ends
+        // neighbours, then `dz` at each of LIFT_FRACTIONS of it): the throw plan starts from
+        // wherever it ends
         let mut plan = Self::outcome(crate::planning::plan_lift(&world, q, want, c, support, &self.params));
-        for h in [dz, dz * 0.5, dz * 0.25] {
+        for h in crate::planning::LIFT_FRACTIONS.map(|f| f * dz) {
             if plan.is_ok() || h >= want {
                 continue;
             }

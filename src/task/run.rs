@@ -300,13 +300,10 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                     ));
                 } else if t - idle_since > 3.0 && person_done(&person, t) {
                     // the last job was skipped where the arm stood (after a throw): home first
-                    if (q_now - JointVector::zeros()).amax() > AT_ZERO_RAD {
+                    if q_now.amax() > AT_ZERO_RAD {
                         match start_zero(&q_now, t, &mut motion, &known, &mut report, &mut prof, opts.verbose) {
-                            Ok(p) => new_phase = Some(p),
-                            Err(why) => {
-                                report.aborted = Some((FailureStage::Planning, why));
-                                break;
-                            }
+                            Some(p) => new_phase = Some(p),
+                            None => break,
                         }
                     } else {
                         log_event(
@@ -373,11 +370,8 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         // on the way home with nothing waiting: home again, on a new path
                         (TaskState::ToZero, None) if queue.is_empty() => {
                             match start_zero(&q_now, t, &mut motion, &known, &mut report, &mut prof, opts.verbose) {
-                                Ok(p) => new_phase = Some(p),
-                                Err(why) => {
-                                    report.aborted = Some((FailureStage::Planning, why));
-                                    break;
-                                }
+                                Some(p) => new_phase = Some(p),
+                                None => break,
                             }
                         }
                         (_, job) => {
@@ -584,11 +578,8 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         ));
                     } else {
                         match start_zero(&q_now, t, &mut motion, &known, &mut report, &mut prof, opts.verbose) {
-                            Ok(p) => new_phase = Some(p),
-                            Err(why) => {
-                                report.aborted = Some((FailureStage::Planning, why));
-                                break;
-                            }
+                            Some(p) => new_phase = Some(p),
+                            None => break,
                         }
                     }
                 }
@@ -893,7 +884,8 @@ impl Retry<'_> {
     }
 }
 
-/// Plans the way back to the zero pose from `q` and starts it; the error says why there is none.
+/// Plans the way back to the zero pose from `q` and starts it; when there is none, the run is
+/// aborted (`report.aborted`, stage planning, with why) and `None` returned.
 fn start_zero(
     q: &JointVector,
     t: f64,
@@ -902,16 +894,23 @@ fn start_zero(
     report: &mut RunReport,
     prof: &mut StageProfile,
     verbose: bool,
-) -> Result<Phase, String> {
+) -> Option<Phase> {
     let t0 = Instant::now();
     let plan = motion.plan_zero(q, known);
     prof.plan_s += t0.elapsed().as_secs_f64();
-    let p = plan.map_err(|f| format!("no path back to the zero pose: {}", failure_text(&f)))?;
+    let p = match plan {
+        Ok(p) => p,
+        Err(f) => {
+            let why = format!("no path back to the zero pose: {}", failure_text(&f));
+            report.aborted = Some((FailureStage::Planning, why));
+            return None;
+        }
+    };
     let mut e = Event::new(t, TaskState::ToZero, None, "nothing left; back to the zero pose");
     e.planning_ms = Some(p.planning_ms);
     log_event(report, e, verbose);
     report.plans.push(executed("zero", None, t, p.trajectory.as_ref()));
-    Ok(Phase::Following { follower: Follower::new(p.trajectory), then: Next::Idle, state: TaskState::ToZero })
+    Some(Phase::Following { follower: Follower::new(p.trajectory), then: Next::Idle, state: TaskState::ToZero })
 }
 
 #[allow(clippy::too_many_arguments)]
