@@ -4,13 +4,15 @@
 //! and every object is fitted on every frame.
 use criterion::{Criterion, criterion_group, criterion_main};
 use kinect_grasp::camera::{CameraCalibration, DepthImage, KinectNoise, KinectNoiseParams, kinect_depth_intrinsics};
-use kinect_grasp::math::Pose;
+use kinect_grasp::kinematics::{ArmModel, HandConfig};
+use kinect_grasp::math::{JointVector, Pose, Vec3};
 use kinect_grasp::perception::{Background, Detector, DetectorParams};
 use kinect_grasp::sim::{CameraKind, Sim};
+use kinect_grasp::task::mask::{ProjectorShadow, robot_mask};
 use rand::SeedableRng;
 use std::hint::black_box;
 
-fn setup() -> (Detector, Vec<DepthImage>, Vec<DepthImage>, DepthImage, KinectNoise) {
+fn setup() -> (Detector, Vec<DepthImage>, Vec<DepthImage>, DepthImage, KinectNoise, CameraCalibration) {
     let mut sim = Sim::load(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/table_clearing.xml")).expect("scene");
     // bench only: the calibration from the simulator's true camera pose
     let calib = CameraCalibration {
@@ -43,11 +45,11 @@ fn setup() -> (Detector, Vec<DepthImage>, Vec<DepthImage>, DepthImage, KinectNoi
     sim.step(20).expect("step");
     let clean = sim.render_depth().expect("render");
     let frames: Vec<DepthImage> = (0..8).map(|_| noise.apply(&clean, &mut rng)).collect();
-    (det, frames, empties, clean, noise)
+    (det, frames, empties, clean, noise, calib)
 }
 
 fn bench(c: &mut Criterion) {
-    let (det, frames, empties, clean, noise) = setup();
+    let (det, frames, empties, clean, noise, calib) = setup();
     let mut g = c.benchmark_group("detector");
     for (name, set) in [("process_320x240_three_objects", &frames), ("process_320x240_empty_table", &empties)] {
         let mut d = det.clone();
@@ -69,6 +71,27 @@ fn bench(c: &mut Criterion) {
     g.finish();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
     c.bench_function("kinect_noise/apply_320x240", |b| b.iter(|| black_box(noise.apply(black_box(&clean), &mut rng))));
+
+    // the closed loop's robot mask, once per frame: every link and finger shape of the URDF,
+    // projected with its shadow on the table, at arm postures reaching over the table
+    let arm =
+        ArmModel::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/models/powercube_lwa3_bh8.urdf")).expect("urdf");
+    let shadow =
+        ProjectorShadow { projector_cam: Vec3::new(0.075, 0.0, 0.0), plane_normal: Vec3::z(), plane_offset: 0.53 };
+    let qs: Vec<JointVector> = (0..16)
+        .map(|k| {
+            let s = k as f64 / 16.0;
+            JointVector::from_column_slice(&[0.4 * s - 0.2, -0.3 - 0.3 * s, 0.1, -0.9 - 0.4 * s, 0.2, -0.6, 0.3 * s])
+        })
+        .collect();
+    let hand = HandConfig::open();
+    let mut k = 0usize;
+    c.bench_function("robot_mask/arm_over_table_with_shadow", |b| {
+        b.iter(|| {
+            k += 1;
+            black_box(robot_mask(&arm, &qs[k % qs.len()], &hand, &calib, &[], 4.0, Some(&shadow)))
+        })
+    });
 }
 
 criterion_group! {

@@ -51,16 +51,15 @@ pub struct ProjectorShadow {
 
 impl ProjectorShadow {
     /// Where the projector's ray through `p` (camera frame) meets the plane (camera frame), or
-    /// `None` when it meets it behind `p` or not at all.
-    fn cast(&self, p: &Vec3, base_from_cam: &Pose, cam_from_base: &Pose) -> Option<Vec3> {
-        let o = (base_from_cam * nalgebra::Point3::from(self.projector_cam)).coords;
+    /// `None` when it meets it behind `p` or not at all. `o` is the projector in the base frame.
+    fn cast(&self, o: &Vec3, p: &Vec3, base_from_cam: &Pose, cam_from_base: &Pose) -> Option<Vec3> {
         let pb = (base_from_cam * nalgebra::Point3::from(*p)).coords;
         let d = pb - o;
         let den = self.plane_normal.dot(&d);
         if den.abs() < 1e-12 {
             return None;
         }
-        let s = (self.plane_offset - self.plane_normal.dot(&o)) / den;
+        let s = (self.plane_offset - self.plane_normal.dot(o)) / den;
         if !(s >= 1.0) || !s.is_finite() {
             return None;
         }
@@ -68,13 +67,33 @@ impl ProjectorShadow {
     }
 }
 
+/// An image point (u, v), pixels.
+type Px = (f64, f64);
+
+/// `(cos a, sin a)` at `a = 2πk/n`, k = 0..n: the rings that sample round shapes.
+fn unit_ring(n: usize) -> Vec<(f64, f64)> {
+    (0..n)
+        .map(|k| {
+            let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+            (a.cos(), a.sin())
+        })
+        .collect()
+}
+
+/// The rings of 20 and 16 points, computed once.
+fn rings() -> &'static [Vec<(f64, f64)>; 2] {
+    static RINGS: std::sync::OnceLock<[Vec<(f64, f64)>; 2]> = std::sync::OnceLock::new();
+    RINGS.get_or_init(|| [unit_ring(20), unit_ring(16)])
+}
+
 fn shape_points(shape: &LinkShape, pose: &Pose, out: &mut Vec<Vec3>) {
     let t = pose * shape.origin;
     let push = |p: Vec3, out: &mut Vec<Vec3>| out.push((t * nalgebra::Point3::from(p)).coords);
+    let [ring20, ring16] = rings();
     let ring = |r: f64, z: f64, n: usize, out: &mut Vec<Vec3>| {
-        for k in 0..n {
-            let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
-            push(Vec3::new(r * a.cos(), r * a.sin(), z), out);
+        let unit = if n == 20 { ring20 } else { ring16 };
+        for &(c, s) in unit {
+            push(Vec3::new(r * c, r * s, z), out);
         }
     };
     match shape.kind {
@@ -108,7 +127,83 @@ fn shape_points(shape: &LinkShape, pose: &Pose, out: &mut Vec<Vec3>) {
     }
 }
 
+/// Drops the points of `p` that lie strictly inside the polygon of its extreme points in eight
+/// directions (Akl–Toussaint): they cannot be hull vertices, and most of a ring's points are
+/// among them. A point is dropped only when it is inside every edge by more than 1e-6 px, far
+/// beyond the rounding of the hull's own turn tests, so the hull of what is left is the hull of
+/// all points.
+fn drop_interior(p: &mut Vec<(f64, f64)>) {
+    if p.len() < 16 {
+        return;
+    }
+    const DIRS: [(f64, f64); 8] =
+        [(1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (-1.0, 1.0), (-1.0, 0.0), (-1.0, -1.0), (0.0, -1.0), (1.0, -1.0)];
+    let mut ext = [p[0]; 8];
+    let mut best = [f64::NEG_INFINITY; 8];
+    for &q in p.iter() {
+        for (i, d) in DIRS.iter().enumerate() {
+            let s = d.0 * q.0 + d.1 * q.1;
+            if s > best[i] {
+                best[i] = s;
+                ext[i] = q;
+            }
+        }
+    }
+    let mut edges: Vec<(Px, Px, f64)> = Vec::with_capacity(8);
+    for i in 0..8 {
+        let (a, b) = (ext[i], ext[(i + 1) % 8]);
+        let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+        if len > 1e-9 {
+            edges.push((a, b, len));
+        }
+    }
+    if edges.len() < 3 {
+        return;
+    }
+    let inside = |q: &(f64, f64)| {
+        edges.iter().all(|&(a, b, len)| (b.0 - a.0) * (q.1 - a.1) - (b.1 - a.1) * (q.0 - a.0) > 1e-6 * len)
+    };
+    p.retain(|q| !inside(q));
+}
+
+/// The convex hull of `p` (sorted and deduplicated in place), counter-clockwise, into `hull`.
+fn convex_hull_into(p: &mut Vec<(f64, f64)>, hull: &mut Vec<(f64, f64)>) {
+    drop_interior(p);
+    p.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    p.dedup();
+    hull.clear();
+    if p.len() < 3 {
+        hull.extend_from_slice(p);
+        return;
+    }
+    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0);
+    for &q in p.iter() {
+        while hull.len() >= 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+            hull.pop();
+        }
+        hull.push(q);
+    }
+    hull.pop();
+    let base = hull.len();
+    for &q in p.iter().rev() {
+        while hull.len() >= base + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+            hull.pop();
+        }
+        hull.push(q);
+    }
+    hull.pop();
+}
+
+#[cfg(test)]
 fn convex_hull(mut p: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    let mut hull = Vec::new();
+    convex_hull_into(&mut p, &mut hull);
+    hull
+}
+
+/// The monotone chain over every point, without [`drop_interior`]: the reference.
+#[cfg(test)]
+fn convex_hull_all(mut p: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     p.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     p.dedup();
     if p.len() < 3 {
@@ -164,21 +259,31 @@ fn fill_convex(mask: &mut PixelMask, hull: &[(f64, f64)], dilate: f64) {
         return;
     }
     let vmax = (vmax as usize).min(mask.height.saturating_sub(1));
+    // each edge sets the span of the rows it crosses: the same crossings as testing every edge
+    // on every row (min and max do not depend on the order), in time linear in rows + edges
+    let rows = vmax + 1 - vmin.min(vmax + 1);
+    let mut span = vec![(f64::INFINITY, f64::NEG_INFINITY); rows];
     let n = grown.len();
-    for y in vmin..=vmax {
-        let yc = y as f64;
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for k in 0..n {
-            let a = grown[k];
-            let b = grown[(k + 1) % n];
-            if (a.1 <= yc && b.1 >= yc) || (b.1 <= yc && a.1 >= yc) {
-                let x =
-                    if (b.1 - a.1).abs() < 1e-12 { a.0.min(b.0) } else { a.0 + (yc - a.1) * (b.0 - a.0) / (b.1 - a.1) };
-                let x2 = if (b.1 - a.1).abs() < 1e-12 { a.0.max(b.0) } else { x };
-                lo = lo.min(x.min(x2));
-                hi = hi.max(x.max(x2));
-            }
+    for k in 0..n {
+        let a = grown[k];
+        let b = grown[(k + 1) % n];
+        let (ylo, yhi) = (a.1.min(b.1), a.1.max(b.1));
+        if !(yhi >= vmin as f64) || !(ylo <= vmax as f64) {
+            continue;
         }
+        let y0 = (ylo.ceil().max(vmin as f64)) as usize;
+        let y1 = (yhi.floor().min(vmax as f64)) as usize;
+        for y in y0..=y1 {
+            let yc = y as f64;
+            let x = if (b.1 - a.1).abs() < 1e-12 { a.0.min(b.0) } else { a.0 + (yc - a.1) * (b.0 - a.0) / (b.1 - a.1) };
+            let x2 = if (b.1 - a.1).abs() < 1e-12 { a.0.max(b.0) } else { x };
+            let (lo, hi) = &mut span[y - vmin];
+            *lo = lo.min(x.min(x2));
+            *hi = hi.max(x.max(x2));
+        }
+    }
+    for (i, &(lo, hi)) in span.iter().enumerate() {
+        let y = vmin + i;
         if lo > hi {
             continue;
         }
@@ -188,8 +293,8 @@ fn fill_convex(mask: &mut PixelMask, hull: &[(f64, f64)], dilate: f64) {
             continue;
         }
         let x1 = (x1 as usize).min(mask.width.saturating_sub(1));
-        for x in x0..=x1 {
-            mask.data[y * mask.width + x] = true;
+        if x0 <= x1 {
+            mask.data[y * mask.width + x0..=y * mask.width + x1].fill(true);
         }
     }
 }
@@ -210,18 +315,27 @@ pub fn robot_mask(
     let mut mask = PixelMask::new(k.width, k.height);
     let poses = arm.link_poses(q, hand);
     let cam_from_base = calib.base_from_camera.inverse();
+    let projector = shadow.map(|s| (calib.base_from_camera * nalgebra::Point3::from(s.projector_cam)).coords);
     let mut pts = Vec::with_capacity(256);
+    let mut proj: Vec<(f64, f64)> = Vec::with_capacity(512);
+    let mut hull: Vec<(f64, f64)> = Vec::with_capacity(64);
     let mut each = |shape: &LinkShape, pose: &Pose, mask: &mut PixelMask| {
         pts.clear();
         shape_points(shape, &(cam_from_base * pose), &mut pts);
         if pts.iter().any(|p| p.z < 0.05) {
             return;
         }
-        let cast: Vec<Vec3> = shadow
-            .map(|s| pts.iter().filter_map(|p| s.cast(p, &calib.base_from_camera, &cam_from_base)).collect())
-            .unwrap_or_default();
-        let proj: Vec<(f64, f64)> = pts.iter().chain(&cast).filter_map(|p| k.project(p)).collect();
-        fill_convex(mask, &convex_hull(proj), dilate_px);
+        proj.clear();
+        proj.extend(pts.iter().filter_map(|p| k.project(p)));
+        if let (Some(s), Some(o)) = (shadow, projector.as_ref()) {
+            proj.extend(
+                pts.iter()
+                    .filter_map(|p| s.cast(o, p, &calib.base_from_camera, &cam_from_base))
+                    .filter_map(|p| k.project(&p)),
+            );
+        }
+        convex_hull_into(&mut proj, &mut hull);
+        fill_convex(mask, &hull, dilate_px);
     };
     for (t, link) in arm.tree.iter().enumerate() {
         for s in &link.shapes {
@@ -267,6 +381,31 @@ mod tests {
         let same = robot_mask(&arm, &q, &hand, &calib, &[], 0.0, Some(&none));
         let extra = same.data.iter().zip(&plain.data).filter(|(a, b)| **a && !**b).count();
         assert!(extra * 50 < plain.data.iter().filter(|x| **x).count(), "{extra} px beyond the robot");
+    }
+
+    #[test]
+    fn dropping_interior_points_keeps_the_hull_bit_for_bit() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for case in 0..3000 {
+            let n = rng.random_range(3..400);
+            let (cu, cv) = (rng.random_range(-50.0..370.0), rng.random_range(-50.0..290.0));
+            // rings seen from any angle, down to edge-on (collinear), plus random clouds
+            let (a, b) = (rng.random_range(0.0..60.0), rng.random_range(0.0..60.0) * (case % 3) as f64 / 2.0);
+            let tilt: f64 = rng.random_range(0.0..std::f64::consts::PI);
+            let pts: Vec<(f64, f64)> = (0..n)
+                .map(|k| {
+                    if case % 5 == 4 {
+                        (cu + rng.random_range(-a..=a), cv + rng.random_range(-a..=a))
+                    } else {
+                        let t = 2.0 * std::f64::consts::PI * (k % 20) as f64 / 20.0;
+                        let (x, y) = (a * t.cos(), b * t.sin() + (k / 20) as f64 * 0.7);
+                        (cu + x * tilt.cos() - y * tilt.sin(), cv + x * tilt.sin() + y * tilt.cos())
+                    }
+                })
+                .collect();
+            assert_eq!(convex_hull(pts.clone()), convex_hull_all(pts), "case {case}");
+        }
     }
 
     #[test]
