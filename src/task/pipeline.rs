@@ -130,6 +130,13 @@ impl Perception {
 
     /// One frame at time `t` with the robot's pixels ignored: returns the targets that just
     /// became stable (each track once, until [`Self::forget`]).
+    ///
+    /// Nothing is reported on a frame where something else in view is still moving
+    /// ([`Self::scene_moving`]: a person's hand, an object being set down): its arm can split a
+    /// standing object's outline for a moment into a still "object" that is not there (a trial
+    /// saw a 1.4 cm sliver of a box, 11 cm tall, reported while the person's hand passed over it,
+    /// and it blocked the box's own grasp). A target that is stable while the scene moves is
+    /// reported on the first still frame.
     pub fn observe(
         &mut self,
         frame: &DepthImage,
@@ -144,6 +151,9 @@ impl Perception {
         let Ok(d) = det.process(&noisy, t, Some(&mask)) else { return Vec::new() };
         self.moving = d.components.iter().any(|c| c.status == crate::perception::ComponentStatus::Moving);
         let mut out = Vec::new();
+        if self.moving {
+            return out;
+        }
         for tg in d.targets {
             if tg.occluded || !self.reported.insert(tg.track_id) {
                 continue;
