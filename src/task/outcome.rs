@@ -31,6 +31,24 @@ pub enum FailureStage {
     Crash,
 }
 
+impl FailureStage {
+    /// The stage's name as the JSON records write it (snake_case).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Detection => "detection",
+            Self::Unreachable => "unreachable",
+            Self::Planning => "planning",
+            Self::Grasp => "grasp",
+            Self::Slip => "slip",
+            Self::ThrowMiss => "throw_miss",
+            Self::Timeout => "timeout",
+            Self::SimulationUnstable => "simulation_unstable",
+            Self::Skipped => "skipped",
+            Self::Crash => "crash",
+        }
+    }
+}
+
 /// The state of the §4.4 state machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -171,4 +189,18 @@ pub struct StageProfile {
     pub gif_s: f64,
     /// Everything else (control, logging, scoring).
     pub other_s: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stage_names_are_the_json_names() {
+        use FailureStage::*;
+        for s in [Detection, Unreachable, Planning, Grasp, Slip, ThrowMiss, Timeout, SimulationUnstable, Skipped, Crash]
+        {
+            assert_eq!(serde_json::to_value(s).expect("json"), serde_json::Value::from(s.as_str()));
+        }
+    }
 }

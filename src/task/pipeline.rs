@@ -833,6 +833,48 @@ mod tests {
     use super::*;
     use crate::kinematics::{HandConfig, fk};
 
+    #[test]
+    fn no_target_is_reported_while_something_else_in_view_moves() {
+        use crate::perception::tests::{Solid, oblique_camera, render};
+        let calib = oblique_camera();
+        let mut p = Perception::new(calib, crate::task::NoiseKind::None, 1, std::path::Path::new("")).expect("new");
+        let mut prof = crate::task::StageProfile::default();
+        let empty = render(&calib, &[]);
+        for _ in 0..10 {
+            p.add_background(&empty, &mut prof);
+        }
+        p.finish_background().expect("background");
+        let ignore = crate::task::mask::PixelMask::new(empty.width, empty.height);
+        let cookie_box = Solid::Box { x: -0.70, y: -0.15, yaw: 0.3, hl: 0.08, hw: 0.03, h: 0.20 };
+        // a person's forearm (a column here) sweeping slowly across the far side of the table
+        let arm_at = |t: f64| Solid::Box { x: -0.45, y: -0.30 + 0.10 * t, yaw: 0.0, hl: 0.05, hw: 0.04, h: 0.30 };
+        let mut t = 0.0;
+        // eq. 5 compares each frame with the one 2 s before: from then on the arm is moving
+        let (mut late_frames, mut seen_moving) = (0, 0);
+        // the box stands still for 4 s while the arm keeps moving: no report
+        while t < 4.0 {
+            let frame = render(&calib, &[cookie_box, arm_at(t)]);
+            let fresh = p.observe(&frame, t, &ignore, &mut prof);
+            if t > 2.1 {
+                late_frames += 1;
+                seen_moving += p.scene_moving() as usize;
+            }
+            assert!(fresh.is_empty(), "reported {} target(s) at {t:.2} s with the arm moving", fresh.len());
+            t += 1.0 / 30.0;
+        }
+        assert!(late_frames > 50 && seen_moving == late_frames, "moving in {seen_moving} of {late_frames} frames");
+        // the arm leaves: the box is reported once the view is still, where it stands
+        let mut reported = Vec::new();
+        while t < 8.0 && reported.is_empty() {
+            let frame = render(&calib, &[cookie_box]);
+            reported = p.observe(&frame, t, &ignore, &mut prof);
+            t += 1.0 / 30.0;
+        }
+        assert_eq!(reported.len(), 1, "the box is reported after the arm has left");
+        let c = reported[0].base_centre;
+        assert!((c.xy() - Vec3::new(-0.70, -0.15, 0.0).xy()).norm() < 0.01, "at {c:?}");
+    }
+
     fn motion() -> Motion {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let arm = ArmModel::from_urdf_file(root.join("models/powercube_lwa3_bh8.urdf")).expect("urdf");

@@ -634,7 +634,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
     }
     // a run cut short says why in its log
     if let Some((stage, why)) = report.aborted.clone() {
-        let e = Event::new(sim.time(), state_of(&phase), None, format!("run stopped ({stage:?}): {why}"));
+        let e = Event::new(sim.time(), state_of(&phase), None, format!("run stopped ({}): {why}", stage.as_str()));
         log_event(&mut report, e, opts.verbose);
     }
     // targets still waiting or in hand when the run ended

@@ -105,8 +105,7 @@ pub struct Summary {
 }
 
 fn stage_name(s: &Option<crate::task::FailureStage>) -> String {
-    s.map(|s| serde_json::to_value(s).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default())
-        .unwrap_or_else(|| "ok".into())
+    s.map_or("ok", |s| s.as_str()).to_string()
 }
 
 /// Summarises records; `replay_extra` is appended to the replay commands (e.g. `--spec F`).
