@@ -11,29 +11,7 @@
 use crate::camera::CameraCalibration;
 use crate::kinematics::{ArmModel, HandConfig, LinkShape, ShapeKind};
 use crate::math::{JointVector, Pose, Vec3};
-
-/// A per-pixel boolean image, row-major (true = ignore).
-#[derive(Debug, Clone, PartialEq)]
-pub struct PixelMask {
-    /// Width.
-    pub width: usize,
-    /// Height.
-    pub height: usize,
-    /// Pixels.
-    pub data: Vec<bool>,
-}
-
-impl PixelMask {
-    /// All false.
-    pub fn new(width: usize, height: usize) -> Self {
-        Self { width, height, data: vec![false; width * height] }
-    }
-
-    /// Fraction of pixels set.
-    pub fn fraction(&self) -> f64 {
-        self.data.iter().filter(|x| **x).count() as f64 / self.data.len().max(1) as f64
-    }
-}
+use crate::perception::Mask;
 
 /// Where the Kinect's projector is and what its light falls on, to cast the robot's shadow.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -230,7 +208,7 @@ fn convex_hull_all(mut p: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     lower
 }
 
-fn fill_convex(mask: &mut PixelMask, hull: &[(f64, f64)], dilate: f64) {
+fn fill_convex(mask: &mut Mask, hull: &[(f64, f64)], dilate: f64) {
     if hull.len() < 3 {
         for &(u, v) in hull {
             let (u0, v0) = ((u - dilate).floor().max(0.0) as usize, (v - dilate).floor().max(0.0) as usize);
@@ -310,16 +288,16 @@ pub fn robot_mask(
     extra: &[(LinkShape, Pose)],
     dilate_px: f64,
     shadow: Option<&ProjectorShadow>,
-) -> PixelMask {
+) -> Mask {
     let k = &calib.intrinsics;
-    let mut mask = PixelMask::new(k.width, k.height);
+    let mut mask = Mask::new(k.width, k.height);
     let poses = arm.link_poses(q, hand);
     let cam_from_base = calib.base_from_camera.inverse();
     let projector = shadow.map(|s| (calib.base_from_camera * nalgebra::Point3::from(s.projector_cam)).coords);
     let mut pts = Vec::with_capacity(256);
     let mut proj: Vec<(f64, f64)> = Vec::with_capacity(512);
     let mut hull: Vec<(f64, f64)> = Vec::with_capacity(64);
-    let mut each = |shape: &LinkShape, pose: &Pose, mask: &mut PixelMask| {
+    let mut each = |shape: &LinkShape, pose: &Pose, mask: &mut Mask| {
         pts.clear();
         shape_points(shape, &(cam_from_base * pose), &mut pts);
         if pts.iter().any(|p| p.z < 0.05) {
@@ -367,7 +345,7 @@ mod tests {
         let w = plain.width;
         let mut added = 0;
         for v in 0..plain.height {
-            let row = |m: &PixelMask| (0..w).filter(|&u| m.data[v * w + u]).collect::<Vec<_>>();
+            let row = |m: &Mask| (0..w).filter(|&u| m.data[v * w + u]).collect::<Vec<_>>();
             let (p, s) = (row(&plain), row(&with));
             if let (Some(&p_lo), Some(&s_lo), Some(&p_hi), Some(&s_hi)) = (p.first(), s.first(), p.last(), s.last()) {
                 // a shadow lies to the left (smaller u) of what casts it, never to the right
@@ -410,7 +388,7 @@ mod tests {
 
     #[test]
     fn hull_of_a_square_fills_it() {
-        let mut m = PixelMask::new(20, 20);
+        let mut m = Mask::new(20, 20);
         let hull = convex_hull(vec![(5.0, 5.0), (10.0, 5.0), (10.0, 10.0), (5.0, 10.0), (7.0, 7.0)]);
         assert_eq!(hull.len(), 4);
         fill_convex(&mut m, &hull, 0.0);

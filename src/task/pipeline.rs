@@ -6,7 +6,6 @@ use crate::camera::{CameraCalibration, DepthImage};
 use crate::control::JointTrajectory;
 use crate::kinematics::{ArmModel, LinkShape};
 use crate::math::{JointVector, Pose, Vec3};
-use crate::task::mask::PixelMask;
 
 /// An object the detector reports.
 #[derive(Debug, Clone, PartialEq)]
@@ -141,14 +140,13 @@ impl Perception {
         &mut self,
         frame: &DepthImage,
         t: f64,
-        ignore: &PixelMask,
+        ignore: &crate::perception::Mask,
         prof: &mut crate::task::StageProfile,
     ) -> Vec<TargetInfo> {
         let noisy = self.read(frame, prof);
         let Some(det) = self.detector.as_mut() else { return Vec::new() };
-        let mask = crate::perception::Mask { width: ignore.width, height: ignore.height, data: ignore.data.clone() };
         self.moving = false;
-        let Ok(d) = det.process(&noisy, t, Some(&mask)) else { return Vec::new() };
+        let Ok(d) = det.process(&noisy, t, Some(ignore)) else { return Vec::new() };
         self.moving = d.components.iter().any(|c| c.status == crate::perception::ComponentStatus::Moving);
         let mut out = Vec::new();
         if self.moving {
@@ -844,7 +842,7 @@ mod tests {
             p.add_background(&empty, &mut prof);
         }
         p.finish_background().expect("background");
-        let ignore = crate::task::mask::PixelMask::new(empty.width, empty.height);
+        let ignore = crate::perception::Mask::new(empty.width, empty.height);
         let cookie_box = Solid::Box { x: -0.70, y: -0.15, yaw: 0.3, hl: 0.08, hw: 0.03, h: 0.20 };
         // a person's forearm (a column here) sweeping slowly across the far side of the table
         let arm_at = |t: f64| Solid::Box { x: -0.45, y: -0.30 + 0.10 * t, yaw: 0.0, hl: 0.05, hw: 0.04, h: 0.30 };
