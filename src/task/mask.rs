@@ -68,8 +68,7 @@ fn shape_points(shape: &LinkShape, pose: &Pose, out: &mut Vec<Vec3>) {
     let t = pose * shape.origin;
     let push = |p: Vec3, out: &mut Vec<Vec3>| out.push((t * nalgebra::Point3::from(p)).coords);
     let [ring20, ring16] = rings();
-    let ring = |r: f64, z: f64, n: usize, out: &mut Vec<Vec3>| {
-        let unit = if n == 20 { ring20 } else { ring16 };
+    let ring = |r: f64, z: f64, unit: &[(f64, f64)], out: &mut Vec<Vec3>| {
         for &(c, s) in unit {
             push(Vec3::new(r * c, r * s, z), out);
         }
@@ -85,21 +84,21 @@ fn shape_points(shape: &LinkShape, pose: &Pose, out: &mut Vec<Vec3>) {
             }
         }
         ShapeKind::Cylinder { radius, half_length } => {
-            ring(radius, -half_length, 20, out);
-            ring(radius, half_length, 20, out);
+            ring(radius, -half_length, ring20, out);
+            ring(radius, half_length, ring20, out);
         }
         ShapeKind::Capsule { radius, half_length } => {
             for (zc, sgn) in [(-half_length, -1.0), (half_length, 1.0)] {
                 for k in 0..=4 {
                     let el = std::f64::consts::FRAC_PI_2 * k as f64 / 4.0;
-                    ring(radius * el.cos(), zc + sgn * radius * el.sin(), 16, out);
+                    ring(radius * el.cos(), zc + sgn * radius * el.sin(), ring16, out);
                 }
             }
         }
         ShapeKind::Sphere { radius } => {
             for k in -3..=3 {
                 let el = std::f64::consts::FRAC_PI_2 * k as f64 / 3.0;
-                ring(radius * el.cos(), radius * el.sin(), 16, out);
+                ring(radius * el.cos(), radius * el.sin(), ring16, out);
             }
         }
     }
