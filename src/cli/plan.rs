@@ -241,6 +241,10 @@ pub struct BenchPlanArgs {
     /// Print every failed problem (placement, reason, detail) to stderr.
     #[arg(long)]
     pub verbose: bool,
+    /// Plan with the closed loop's parameters: no wall-clock budgets, so every count and path
+    /// is the same on any machine and under any load (the times are still measured).
+    #[arg(long)]
+    pub deterministic: bool,
 }
 
 /// The paper's three objects: (name, shape, full size).
@@ -366,7 +370,7 @@ impl Tally {
 pub fn bench_plan(a: BenchPlanArgs) -> anyhow::Result<u8> {
     let arm = load_arm()?;
     let statics = kinect_grasp::collision::load_workcell(project_file(DEFAULT_WORKCELL))?;
-    let params = PlanParams::default();
+    let params = if a.deterministic { PlanParams::deterministic() } else { PlanParams::default() };
     let planners = [Planner::Workspace, Planner::Joint];
     let mut grasp: Vec<Tally> = planners.iter().map(|_| Tally::default()).collect();
     let mut throw: Vec<Tally> = planners.iter().map(|_| Tally::default()).collect();

@@ -174,6 +174,28 @@ impl Default for PlanParams {
     }
 }
 
+/// Random restarts per IK solve under [`PlanParams::deterministic`].
+pub const DETERMINISTIC_IK_RESTARTS: usize = 20;
+
+impl PlanParams {
+    /// The defaults with no wall-clock budget (60 s caps that a plan never reaches): every
+    /// search ends on its iteration, restart or attempt count, so the same problem and seed give
+    /// the same plan on any machine and under any load. The closed loop plans with these.
+    /// With the wall-clock cap out of the way, an IK goal with no solution would run its random
+    /// restarts to the default cap of 100 000 (seconds per solve, minutes per plan: seen as
+    /// 158 s of planning in one trial). The planner already tries 12 random seeds per grasp
+    /// orientation; [`DETERMINISTIC_IK_RESTARTS`] restarts behind each is plenty.
+    pub fn deterministic() -> Self {
+        let mut p = Self::default();
+        let far = Duration::from_secs(60);
+        p.time_budget = far;
+        p.smoothing_budget = far;
+        p.ik.budget = far;
+        p.ik.max_restarts = DETERMINISTIC_IK_RESTARTS;
+        p
+    }
+}
+
 /// The heights a straight lift after a grasp is tried at, as fractions of the height wanted,
 /// in turn: a lift the arm cannot make in full (stretched out at the table's far side, the
 /// elbow straightens before the top) is made to half or a quarter of it. Used by

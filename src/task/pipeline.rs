@@ -332,9 +332,6 @@ fn approach_path(p: &crate::planning::Plan) -> Vec<JointVector> {
     crate::control::sampled(&Timed(approach), 0.02)
 }
 
-/// Random restarts per IK solve in the closed loop (see `Motion::deterministic_params`).
-const IK_RESTARTS: usize = 20;
-
 /// How far outside a joint limit a measured start is still taken at the limit, rad (see
 /// `Motion::start`).
 const START_LIMIT_SLACK_RAD: f64 = 0.05;
@@ -440,25 +437,11 @@ impl Motion {
     pub fn new(arm: ArmModel, workcell: &std::path::Path, seed: u64) -> Result<Self, crate::task::run::RunError> {
         let statics = crate::collision::load_workcell(workcell)
             .map_err(|e| crate::task::run::RunError::Setup(format!("workcell: {e}")))?;
-        Ok(Self { arm, statics, params: Self::deterministic_params(), seed, plans: 0, held: None })
+        Ok(Self { arm, statics, params: crate::planning::PlanParams::deterministic(), seed, plans: 0, held: None })
     }
 
     /// The planner's parameters with iteration budgets only: the wall-clock caps (whole plan,
     /// smoothing, each IK solve) are far above what the iteration budgets take.
-    fn deterministic_params() -> crate::planning::PlanParams {
-        let mut p = crate::planning::PlanParams::default();
-        let far = std::time::Duration::from_secs(60);
-        p.time_budget = far;
-        p.smoothing_budget = far;
-        p.ik.budget = far;
-        // With the wall-clock cap out of the way, an IK goal with no solution would run its
-        // random restarts to the default cap of 100 000 (seconds per solve, minutes per plan:
-        // seen as 158 s of planning in one trial). The planner already tries 12 random seeds per
-        // grasp orientation; 20 restarts behind each is plenty.
-        p.ik.max_restarts = IK_RESTARTS;
-        p
-    }
-
     /// The measured joint vector as a planning start: within [`START_LIMIT_SLACK_RAD`] outside a
     /// joint limit (the servos overshoot, contacts push) it is taken at the limit, so that a
     /// plan from the arm's actual pose is not refused as invalid input; further out it is left

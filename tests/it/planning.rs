@@ -142,3 +142,30 @@ fn plan_reports_unreachable_targets_with_a_reason_and_exit_1() {
         assert!(secs < 5.0, "{to} took {secs} s");
     }
 }
+
+/// `bench plan --deterministic` plans with the closed loop's parameters (no wall-clock budget):
+/// two runs give the same counts and path ratios, whatever the machine's load.
+#[test]
+fn bench_plan_deterministic_repeats_its_counts_and_paths() {
+    let once = || {
+        let out = std::process::Command::new(bin())
+            .args(["bench", "plan", "--n", "24", "--deterministic", "--json"])
+            .output()
+            .expect("runs");
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        let v: serde_json::Value = serde_json::from_str(text.trim().lines().last().unwrap_or("")).expect("JSON");
+        let mut kept = Vec::new();
+        for planner in ["workspace", "joint"] {
+            for (phase, t) in [("grasp", &v[planner]), ("throw", &v[planner]["throw"])] {
+                for key in ["feasible", "found", "recheck_collision_free", "path_ratio_median", "path_ratio_p95"] {
+                    assert!(t[key].is_number(), "{planner} {phase} {key} missing: {text}");
+                    kept.push(format!("{planner} {phase} {key} {}", t[key]));
+                }
+            }
+        }
+        kept
+    };
+    let a = once();
+    assert!(a.iter().any(|l| l.starts_with("workspace grasp found") && !l.ends_with(" 0")), "{a:?}");
+    assert_eq!(a, once());
+}
