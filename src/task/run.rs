@@ -167,13 +167,9 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
     let mut phase = Phase::Background { frames: 0 };
     let mut queue: VecDeque<Job> = VecDeque::new();
     let mut current: Option<Job> = None;
-    let mut known: Vec<TargetInfo> = Vec::new();
+    let mut ledger = Ledger::default();
     let mut carried: Option<TargetInfo> = None;
     let mut idle_since = 0.0;
-    let mut failed_grasps: Vec<(Vec3, usize)> = Vec::new();
-    let mut given_up: Vec<Vec3> = Vec::new();
-    // objects queued, in hand or given up, by their base centre (dropped when thrown)
-    let mut handled: Vec<(Vec3, usize)> = Vec::new();
     let mut step: usize = 0;
     let mut tracking_max: f64 = 0.0;
     // the last frame in which something other than the robot moved in view
@@ -234,15 +230,16 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 }
                 for target in fresh {
                     let near = |p: &Vec3| (p.xy() - target.base_centre.xy()).norm() < NEAR_M;
-                    if given_up.iter().any(near) {
+                    if ledger.given_up.iter().any(near) {
                         continue; // the object of a twice-failed grasp: left where it is
                     }
                     // the same object seen again (a new track after an occlusion): already handled
-                    if handled.iter().any(|(p, _)| near(p)) && !failed_grasps.iter().any(|(p, _)| near(p)) {
+                    if ledger.handled.iter().any(|(p, _)| near(p)) && !ledger.failed_grasps.iter().any(|(p, _)| near(p))
+                    {
                         continue;
                     }
-                    handled.push((target.base_centre, target.id));
-                    let attempts = failed_grasps.iter().find(|(p, _)| near(p)).map(|(_, a)| *a).unwrap_or(0);
+                    ledger.handled.push((target.base_centre, target.id));
+                    let attempts = ledger.failed_grasps.iter().find(|(p, _)| near(p)).map(|(_, a)| *a).unwrap_or(0);
                     let mut e = Event::new(t, state_of(&phase), Some(target.id), "new stable target");
                     e.grasp_point = Some([target.grasp_point.x, target.grasp_point.y, target.grasp_point.z]);
                     observer.on_milestone(
@@ -263,7 +260,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         log_event(&mut report, e, opts.verbose);
                         replan = true;
                     }
-                    known.push(target.clone());
+                    ledger.known.push(target.clone());
                     queue.push_back(Job { target, attempts, approach: None, grasp_point: None, deferred: 0 });
                 }
             }
@@ -291,7 +288,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         t,
                         &mut motion,
                         &mut hand,
-                        &known,
+                        &ledger.known,
                         &mut current,
                         &mut queue,
                         &mut report,
@@ -301,7 +298,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 } else if t - idle_since > 3.0 && person_done(&person, t) {
                     // the last job was skipped where the arm stood (after a throw): home first
                     if q_now.amax() > AT_ZERO_RAD {
-                        match start_zero(&q_now, t, &mut motion, &known, &mut report, &mut prof, opts.verbose) {
+                        match start_zero(&q_now, t, &mut motion, &ledger.known, &mut report, &mut prof, opts.verbose) {
                             Some(p) => new_phase = Some(p),
                             None => break,
                         }
@@ -359,7 +356,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                 &mut motion,
                                 &mut hand,
                                 &sim.hand_state(),
-                                &known,
+                                &ledger.known,
                                 &mut current,
                                 &mut carried,
                                 &mut report,
@@ -369,7 +366,15 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         }
                         // on the way home with nothing waiting: home again, on a new path
                         (TaskState::ToZero, None) if queue.is_empty() => {
-                            match start_zero(&q_now, t, &mut motion, &known, &mut report, &mut prof, opts.verbose) {
+                            match start_zero(
+                                &q_now,
+                                t,
+                                &mut motion,
+                                &ledger.known,
+                                &mut report,
+                                &mut prof,
+                                opts.verbose,
+                            ) {
                                 Some(p) => new_phase = Some(p),
                                 None => break,
                             }
@@ -443,7 +448,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                         &mut motion,
                                         &mut hand,
                                         &hs,
-                                        &known,
+                                        &ledger.known,
                                         &mut current,
                                         &mut carried,
                                         &mut report,
@@ -456,18 +461,11 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                         FailureStage::Grasp,
                                         "the hand closed on air or lost the object while lifting".to_string(),
                                     );
-                                    let retry = Retry {
-                                        perception: &mut perception,
-                                        known: &mut known,
-                                        failed_grasps: &mut failed_grasps,
-                                        handled: &mut handled,
-                                        given_up: &mut given_up,
-                                    };
                                     let what = [
                                         format!("grasp failed ({why_not})"),
                                         format!("grasp failed twice ({why_not})"),
                                     ];
-                                    retry.let_go(job, t, what, failure, &mut report, opts.verbose);
+                                    ledger.let_go(&mut perception, job, t, what, failure, &mut report, opts.verbose);
                                     new_phase = Some(Phase::Releasing { since: t });
                                 }
                             } else {
@@ -490,8 +488,8 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                                 );
                                 log_event(&mut report, e, opts.verbose);
                                 report.target_outcomes.push((j.target.id, None));
-                                known.retain(|k| k.id != j.target.id);
-                                handled.retain(|(_, id)| *id != j.target.id);
+                                ledger.known.retain(|k| k.id != j.target.id);
+                                ledger.handled.retain(|(_, id)| *id != j.target.id);
                             }
                             current = None;
                             carried = None;
@@ -521,7 +519,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                         &q_now,
                         0.10,
                         carried.as_ref().or(current.as_ref().map(|j| &j.target)),
-                        &known,
+                        &ledger.known,
                     );
                     prof.plan_s += t3.elapsed().as_secs_f64();
                     match lift {
@@ -542,16 +540,9 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                             // the fingers have closed on it where it stands: let go and try once
                             // more from a re-detection, as after a grasp that did not hold
                             if let Some(job) = current.take() {
-                                let retry = Retry {
-                                    perception: &mut perception,
-                                    known: &mut known,
-                                    failed_grasps: &mut failed_grasps,
-                                    handled: &mut handled,
-                                    given_up: &mut given_up,
-                                };
                                 let what = [format!("no lift path: {reason}"), format!("no lift path again: {reason}")];
                                 let failure = (FailureStage::Planning, format!("no lift path: {reason}"));
-                                retry.let_go(job, t, what, failure, &mut report, opts.verbose);
+                                ledger.let_go(&mut perception, job, t, what, failure, &mut report, opts.verbose);
                             }
                             hand.open(&hs);
                             new_phase = Some(Phase::Releasing { since: t });
@@ -569,7 +560,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                             t,
                             &mut motion,
                             &mut hand,
-                            &known,
+                            &ledger.known,
                             &mut current,
                             &mut queue,
                             &mut report,
@@ -577,7 +568,7 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                             opts.verbose,
                         ));
                     } else {
-                        match start_zero(&q_now, t, &mut motion, &known, &mut report, &mut prof, opts.verbose) {
+                        match start_zero(&q_now, t, &mut motion, &ledger.known, &mut report, &mut prof, opts.verbose) {
                             Some(p) => new_phase = Some(p),
                             None => break,
                         }
@@ -838,23 +829,29 @@ fn start_throw(
     }
 }
 
-/// What a grasp that is let go of (it did not hold, or it cannot be lifted) changes: the
-/// object is forgotten, to be grasped once more from a re-detection; after the second failure
-/// it is left where it is.
-struct Retry<'a> {
-    perception: &'a mut Perception,
-    known: &'a mut Vec<TargetInfo>,
-    failed_grasps: &'a mut Vec<(Vec3, usize)>,
-    handled: &'a mut Vec<(Vec3, usize)>,
-    given_up: &'a mut Vec<Vec3>,
+/// What the loop knows of the objects it has been told of.
+#[derive(Default)]
+struct Ledger {
+    /// The targets standing on the table: the obstacles of every plan.
+    known: Vec<TargetInfo>,
+    /// Where a grasp failed once, by base centre, and how many attempts were made.
+    failed_grasps: Vec<(Vec3, usize)>,
+    /// Where a target was given up after its second failed grasp.
+    given_up: Vec<Vec3>,
+    /// Objects queued, in hand or given up, by their base centre (dropped when thrown).
+    handled: Vec<(Vec3, usize)>,
 }
 
-impl Retry<'_> {
-    /// Lets go of `job`'s target at `t` (the hand is opened by the caller). `what`: the event's
-    /// words for the first failure and for the second; `failure`: the outcome recorded after
-    /// the second.
+impl Ledger {
+    /// What a grasp that is let go of (it did not hold, or it cannot be lifted) changes: the
+    /// object is forgotten, to be grasped once more from a re-detection; after the second
+    /// failure it is left where it is. `job`'s target is let go of at `t` (the hand is opened by
+    /// the caller). `what`: the event's words for the first failure and for the second;
+    /// `failure`: the outcome recorded after the second.
+    #[allow(clippy::too_many_arguments)]
     fn let_go(
-        self,
+        &mut self,
+        perception: &mut Perception,
         job: Job,
         t: f64,
         what: [String; 2],
@@ -863,7 +860,7 @@ impl Retry<'_> {
         verbose: bool,
     ) {
         let [first, second] = what;
-        self.perception.forget(job.target.id);
+        perception.forget(job.target.id);
         self.known.retain(|k| k.id != job.target.id);
         if job.attempts < 1 {
             let e = Event::new(
