@@ -1,7 +1,7 @@
 //! `kinect-grasp trials` and `kinect-grasp report`.
 use super::{CannotRun, MISSED, OK};
 use clap::Args;
-use kinect_grasp::trials::{self, BatchPlan, TrialRecord, TrialSpec, batch, report};
+use kinect_grasp::trials::{self, BatchPlan, TrialRecord, TrialSpec, batch, report, worker};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
@@ -13,7 +13,7 @@ pub struct TrialsArgs {
     /// Batch seed (trial i's seed is derived from it and i).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Parallel workers (each with its own simulator and renderer).
+    /// Parallel workers (each a process of its own, with its own simulator and renderer).
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
     /// Trial distribution (TOML; see the README). Default: the paper's three objects.
@@ -43,6 +43,10 @@ pub struct TrialsArgs {
     /// Camera calibration file.
     #[arg(long)]
     pub calib: Option<PathBuf>,
+    /// Run as a batch's worker process: trial requests on stdin, records on stdout (started by
+    /// the batch itself).
+    #[arg(long, hide = true)]
+    pub worker: bool,
 }
 
 #[derive(Debug, Args)]
@@ -105,6 +109,14 @@ pub fn run(a: TrialsArgs) -> anyhow::Result<u8> {
     };
     let mut opts = super::clean::options(a.scene.clone(), a.calib.clone());
     opts.verbose = a.events;
+    if a.worker {
+        // the batch that started this process checked the set-up
+        worker::end_with_parent();
+        worker::serve(std::io::stdin().lock(), std::io::stdout().lock(), |index, seed| {
+            trials::run_trial(index, seed, &spec, &opts)
+        })?;
+        return Ok(OK);
+    }
     // set-up problems are "cannot run" (exit 2), not trial failures: check them once
     kinect_grasp::kinematics::ArmModel::from_urdf_file(&opts.urdf)?;
     kinect_grasp::camera::CameraCalibration::load(&opts.calibration)?;
@@ -169,8 +181,20 @@ pub fn run(a: TrialsArgs) -> anyhow::Result<u8> {
             ),
         }
     };
-    let runner = |index: u64, seed: u64| trials::run_trial(index, seed, &spec, &opts);
-    let records = batch::run(&plan, &runner, &mut progress)?;
+    // each worker thread hands its trials to a worker process of this same program
+    let mut args: Vec<std::ffi::OsString> = vec!["trials".into(), "--worker".into()];
+    for (flag, path) in [("--spec", &a.spec), ("--scene", &a.scene), ("--calib", &a.calib)] {
+        if let Some(p) = path {
+            args.push(flag.into());
+            args.push(p.clone().into_os_string());
+        }
+    }
+    let command = worker::WorkerCommand { program: std::env::current_exe()?, args };
+    let new_runner = || -> batch::Runner<'_> {
+        let mut w = worker::WorkerProcess::new(command.clone());
+        Box::new(move |index, seed| w.run(index, seed))
+    };
+    let records = batch::run(&plan, &new_runner, &mut progress)?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }

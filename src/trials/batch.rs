@@ -39,7 +39,7 @@ pub struct BatchPlan {
     pub n: u64,
     /// Batch seed.
     pub seed: u64,
-    /// Worker threads.
+    /// Workers, one thread each (with [`super::worker::WorkerProcess`], one process each).
     pub jobs: usize,
     /// Results file (JSONL).
     pub out: PathBuf,
@@ -103,11 +103,17 @@ pub fn pending(plan: &BatchPlan, done: &BTreeSet<u64>) -> Vec<u64> {
 /// Progress callback: (finished so far, total to run, record just finished).
 pub type Progress<'a> = dyn FnMut(usize, usize, &TrialRecord) + 'a;
 
-/// Runs the pending trials of `plan` with `run_one(index, seed)` on `jobs` threads, appending
-/// each record as it finishes. Returns every record of this shard (old and new).
-pub fn run(
+/// One worker's trial runner: `(index, seed) → record`, never failing (a trial that cannot
+/// run is a record with its reason). It may own state, such as a worker process
+/// ([`super::worker::WorkerProcess`]).
+pub type Runner<'a> = Box<dyn FnMut(u64, u64) -> TrialRecord + 'a>;
+
+/// Runs the pending trials of `plan` on `jobs` threads, each with its own runner from
+/// `new_runner`, appending each record as it finishes. Returns every record of this shard
+/// (old and new).
+pub fn run<'a>(
     plan: &BatchPlan,
-    run_one: &(dyn Fn(u64, u64) -> TrialRecord + Sync),
+    new_runner: &(dyn Fn() -> Runner<'a> + Sync),
     progress: &mut Progress<'_>,
 ) -> Result<Vec<TrialRecord>, BatchError> {
     let io = |e: std::io::Error| BatchError::Io { path: plan.out.clone(), message: e.to_string() };
@@ -136,6 +142,7 @@ pub fn run(
             let next = &next;
             let todo = &todo;
             s.spawn(move || {
+                let mut run_one = new_runner();
                 loop {
                     let k = next.fetch_add(1, Ordering::SeqCst);
                     let Some(&index) = todo.get(k) else { break };
@@ -204,16 +211,18 @@ mod tests {
     fn resume_runs_only_missing_trials_and_heals_a_torn_line() {
         let out = tmp("resume");
         let plan = BatchPlan { n: 20, seed: 4, jobs: 3, out: out.clone(), resume: false, shard: (0, 1) };
-        let first = run(&BatchPlan { n: 8, ..plan.clone() }, &fake, &mut |_, _, _| {}).expect("runs");
+        let first = run(&BatchPlan { n: 8, ..plan.clone() }, &|| Box::new(fake), &mut |_, _, _| {}).expect("runs");
         assert_eq!(first.len(), 8);
         // a kill mid-write leaves a torn line
         let mut f = std::fs::OpenOptions::new().append(true).open(&out).expect("open");
         write!(f, "{{\"trial\": 9, \"se").expect("write");
         drop(f);
         let ran = std::sync::Mutex::new(Vec::new());
-        let runner = |i: u64, s: u64| {
-            ran.lock().expect("lock").push(i);
-            fake(i, s)
+        let runner = || -> Runner<'_> {
+            Box::new(|i: u64, s: u64| {
+                ran.lock().expect("lock").push(i);
+                fake(i, s)
+            })
         };
         let all = run(&BatchPlan { resume: true, ..plan }, &runner, &mut |_, _, _| {}).expect("resumes");
         let mut ran = ran.into_inner().expect("lock");

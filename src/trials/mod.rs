@@ -8,6 +8,7 @@ pub mod record;
 pub mod report;
 pub mod scoring;
 pub mod spec;
+pub mod worker;
 
 pub use batch::{BatchError, BatchPlan};
 pub use record::{ObjectRecord, TrialRecord};
@@ -47,7 +48,24 @@ pub fn run_trial(index: u64, seed: u64, spec: &TrialSpec, opts: &crate::task::Ru
         let report = crate::task::run(&scn, opts, &mut scorer);
         (scn, scorer, report)
     }));
-    let crash = |msg: String, sim_time: f64| TrialRecord {
+    let crash = |msg: String| crash_record(index, seed, msg, started, t0.elapsed().as_secs_f64());
+    match result {
+        Ok((scn, scorer, Ok(report))) => record_of(index, seed, &scn, &scorer, &report, started),
+        Ok((_, _, Err(e))) => crash(format!("could not run: {e}")),
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "panic".into());
+            crash(format!("panicked: {msg}"))
+        }
+    }
+}
+
+/// The record of a trial that did not run to its end: a crash, with its message.
+pub(crate) fn crash_record(index: u64, seed: u64, msg: String, started_unix_s: f64, wall_time_s: f64) -> TrialRecord {
+    TrialRecord {
         trial: index,
         seed,
         success: false,
@@ -55,24 +73,12 @@ pub fn run_trial(index: u64, seed: u64, spec: &TrialSpec, opts: &crate::task::Ru
         objects: vec![],
         unexpected_contacts: 0,
         contacts: vec![],
-        sim_time_s: sim_time,
-        wall_time_s: t0.elapsed().as_secs_f64(),
+        sim_time_s: 0.0,
+        wall_time_s,
         profile: Default::default(),
-        started_unix_s: started,
+        started_unix_s,
         finished_unix_s: unix_now(),
         error: Some(msg),
-    };
-    match result {
-        Ok((scn, scorer, Ok(report))) => record_of(index, seed, &scn, &scorer, &report, started),
-        Ok((_, _, Err(e))) => crash(format!("could not run: {e}"), 0.0),
-        Err(p) => {
-            let msg = p
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_else(|| "panic".into());
-            crash(format!("panicked: {msg}"), 0.0)
-        }
     }
 }
 
@@ -105,7 +111,7 @@ pub fn record_of(
     }
 }
 
-fn unix_now() -> f64 {
+pub(crate) fn unix_now() -> f64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
 }
 

@@ -103,3 +103,64 @@ fn a_grasp_that_cannot_be_lifted_is_retried_from_a_re_detection() {
     );
     println!("failed lifts in the trial: {}", lift_failed.len());
 }
+
+/// The worker processes (`trials --worker`) that `parent` started.
+fn workers_of(parent: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let stat = std::fs::read_to_string(entry.path().join("stat")).unwrap_or_default();
+        // fields after the command name in parentheses: state, ppid, ...
+        let ppid = stat.rsplit_once(')').and_then(|(_, rest)| rest.split_whitespace().nth(1)?.parse::<u32>().ok());
+        let cmd = std::fs::read(entry.path().join("cmdline")).unwrap_or_default();
+        if ppid == Some(parent) && String::from_utf8_lossy(&cmd).contains("--worker") {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+/// A worker process killed by a signal in the middle of a trial (what a crash inside MuJoCo or
+/// the GL driver looks like) costs that trial only: it is recorded as a crash with its seed and
+/// the reason, a new worker takes the next trials, and every trial is in the file once.
+#[test]
+fn a_worker_killed_mid_trial_is_recorded_and_the_batch_goes_on() {
+    let dir = std::env::temp_dir().join(format!("kg-worker-kill-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let out = dir.join("r.jsonl");
+    let mut batch = std::process::Command::new(bin())
+        .args(["trials", "--n", "4", "--seed", SEED, "--jobs", "2", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .expect("starts");
+    let t0 = std::time::Instant::now();
+    let mut workers = Vec::new();
+    while workers.len() < 2 && t0.elapsed().as_secs() < 30 {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        workers = workers_of(batch.id());
+    }
+    assert_eq!(workers.len(), 2, "two worker processes");
+    // well inside the first trials (each takes seconds)
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = std::process::Command::new("kill").args(["-9", &workers[0].to_string()]).status().expect("kill");
+    assert!(killed.success());
+    let status = batch.wait().expect("batch ends");
+    assert!(status.success(), "exit {status:?}");
+    let text = std::fs::read_to_string(&out).expect("results");
+    let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).expect("JSON")).collect();
+    let mut idx: Vec<u64> = lines.iter().filter_map(|l| l["trial"].as_u64()).collect();
+    idx.sort();
+    assert_eq!(idx, vec![0, 1, 2, 3], "every trial once");
+    let crashed: Vec<&serde_json::Value> = lines.iter().filter(|l| l["failure_stage"] == "crash").collect();
+    assert_eq!(crashed.len(), 1, "{text}");
+    let why = crashed[0]["error"].as_str().unwrap_or_default();
+    assert!(why.contains("worker process") && why.contains("signal"), "{why}");
+    assert!(crashed[0]["seed"].as_u64().is_some());
+    // the other three ran to their own outcomes
+    assert!(
+        lines.iter().filter(|l| l["failure_stage"] != "crash").all(|l| l["sim_time_s"].as_f64() > Some(0.0)),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,284 @@
+//! Trial workers as child processes: a batch's workers are processes of the same program
+//! (`kinect-grasp trials --worker`), one per batch thread, each with its own simulator, renderer
+//! and EGL display.
+//!
+//! Why processes and not threads: Mesa's llvmpipe rasterises the frames of every GL context of a
+//! process with one rasteriser per screen, queued under one mutex (`screen->rast_mutex` in
+//! `lp_setup_rasterize_scene`), and with `LP_NUM_THREADS=0` the queueing thread rasterises the
+//! frame itself while it holds that mutex. Two worker threads of one process therefore take turns
+//! at every frame's rasterisation. Measured on the 2-core machines, 8 trials of
+//! `trials --seed 1`: `--jobs 1` 53.0 s; two threads of one process 36.3–38.9 s (1.36–1.46×);
+//! two processes 28.3–28.5 s (1.86–1.87×), with less CPU time in all (53.6–54.7 s against
+//! 61.0–66.5 s). A process also keeps a crash inside MuJoCo or the GL driver (a signal, not a
+//! panic) to its own trial: it is recorded as a failure with its seed, and the next trial gets a
+//! fresh worker.
+//!
+//! Protocol, one line each way per trial: the parent writes `"{index} {seed}\n"` to the worker's
+//! stdin; the worker runs the trial and writes [`RECORD_PREFIX`] and the record's JSON on one line
+//! to its stdout. Anything else the worker prints to stdout (MuJoCo prints its warnings there) is
+//! passed on to the parent's stderr. The worker ends at the end of its input.
+
+use super::record::TrialRecord;
+use std::ffi::OsString;
+use std::io::{BufRead, BufReader, Write};
+use std::path::PathBuf;
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
+
+/// What starts a worker's result line on its stdout.
+pub const RECORD_PREFIX: &str = "kinect-grasp-record ";
+
+/// Errors of a worker process's own loop (its input or output, never a trial outcome).
+#[derive(Debug, thiserror::Error)]
+pub enum WorkerError {
+    /// A request line is not `"{index} {seed}"`.
+    #[error("worker input line {line}: '{text}' is not '<trial index> <seed>'")]
+    Request {
+        /// 1-based line.
+        line: usize,
+        /// The line.
+        text: String,
+    },
+    /// The input or output pipe failed (the parent went away).
+    #[error("worker pipe: {0}")]
+    Pipe(String),
+}
+
+/// The worker's loop: reads `"{index} {seed}"` lines from `input` until its end, and writes one
+/// record line per request to `output` (flushed), each `run_one(index, seed)`.
+pub fn serve(
+    input: impl BufRead,
+    mut output: impl Write,
+    mut run_one: impl FnMut(u64, u64) -> TrialRecord,
+) -> Result<(), WorkerError> {
+    for (k, line) in input.lines().enumerate() {
+        let line = line.map_err(|e| WorkerError::Pipe(e.to_string()))?;
+        let text = line.trim();
+        if text.is_empty() {
+            continue;
+        }
+        let bad = || WorkerError::Request { line: k + 1, text: text.to_string() };
+        let mut parts = text.split_whitespace();
+        let index: u64 = parts.next().and_then(|x| x.parse().ok()).ok_or_else(bad)?;
+        let seed: u64 = parts.next().and_then(|x| x.parse().ok()).ok_or_else(bad)?;
+        if parts.next().is_some() {
+            return Err(bad());
+        }
+        let rec = run_one(index, seed);
+        let json = serde_json::to_string(&rec).map_err(|e| WorkerError::Pipe(e.to_string()))?;
+        writeln!(output, "{RECORD_PREFIX}{json}")
+            .and_then(|_| output.flush())
+            .map_err(|e| WorkerError::Pipe(e.to_string()))?;
+    }
+    Ok(())
+}
+
+/// Makes the calling process end when its parent does (Linux: `PR_SET_PDEATHSIG`), so the
+/// workers of a killed batch do not run on. Elsewhere a worker ends after its trial, when it
+/// finds its output gone.
+pub fn end_with_parent() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: prctl with PR_SET_PDEATHSIG takes a signal number and changes only this
+        // process's own death signal; getppid has no preconditions.
+        unsafe {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong);
+            // the parent may have ended before the call: then this process was re-parented
+            if libc::getppid() == 1 {
+                std::process::exit(0);
+            }
+        }
+    }
+}
+
+/// How to start a worker: a program and its arguments (the batch's own executable with
+/// `trials --worker` and the batch's spec, scene and calibration).
+#[derive(Debug, Clone)]
+pub struct WorkerCommand {
+    /// The executable.
+    pub program: PathBuf,
+    /// Its arguments.
+    pub args: Vec<OsString>,
+}
+
+struct Running {
+    child: Child,
+    stdin: ChildStdin,
+    stdout: BufReader<ChildStdout>,
+}
+
+/// One worker process, started on its first trial and again after one that ended it.
+pub struct WorkerProcess {
+    command: WorkerCommand,
+    running: Option<Running>,
+}
+
+impl WorkerProcess {
+    /// A worker that starts `command` when it is first needed.
+    pub fn new(command: WorkerCommand) -> Self {
+        Self { command, running: None }
+    }
+
+    /// Runs trial `index` with `seed` in the worker process. Never fails: a worker that cannot
+    /// be started, dies during the trial or answers with something else gives a crash record
+    /// naming what happened (and is replaced for the next trial).
+    pub fn run(&mut self, index: u64, seed: u64) -> TrialRecord {
+        let started = super::unix_now();
+        let t0 = std::time::Instant::now();
+        match self.try_run(index, seed) {
+            Ok(rec) => rec,
+            Err(msg) => {
+                self.stop();
+                super::crash_record(index, seed, format!("worker process: {msg}"), started, t0.elapsed().as_secs_f64())
+            }
+        }
+    }
+
+    fn start(&self) -> Result<Running, String> {
+        let mut child = Command::new(&self.command.program)
+            .args(&self.command.args)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .map_err(|e| format!("cannot start {}: {e}", self.command.program.display()))?;
+        let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err("started without its pipes".into());
+        };
+        Ok(Running { child, stdin, stdout: BufReader::new(stdout) })
+    }
+
+    fn try_run(&mut self, index: u64, seed: u64) -> Result<TrialRecord, String> {
+        if self.running.is_none() {
+            self.running = Some(self.start()?);
+        }
+        let Some(r) = self.running.as_mut() else { return Err("not running".into()) };
+        writeln!(r.stdin, "{index} {seed}").and_then(|_| r.stdin.flush()).map_err(|e| {
+            let status = r.child.try_wait().ok().flatten().map(|s| format!(" ({s})")).unwrap_or_default();
+            format!("cannot hand it the trial: {e}{status}")
+        })?;
+        let mut line = String::new();
+        loop {
+            line.clear();
+            let n = r.stdout.read_line(&mut line).map_err(|e| format!("cannot read its answer: {e}"))?;
+            if n == 0 {
+                let status = r.child.wait().map(|s| s.to_string()).unwrap_or_else(|e| e.to_string());
+                return Err(format!("ended during the trial ({status})"));
+            }
+            // a line of the worker's own C output may have been flushed just before the record
+            if let Some(at) = line.find(RECORD_PREFIX) {
+                let json = line[at + RECORD_PREFIX.len()..].trim();
+                let rec: TrialRecord =
+                    serde_json::from_str(json).map_err(|e| format!("answered with a bad record: {e}"))?;
+                if rec.trial != index || rec.seed != seed {
+                    return Err(format!(
+                        "answered for trial {} seed {} instead of trial {index} seed {seed}",
+                        rec.trial, rec.seed
+                    ));
+                }
+                if at > 0 {
+                    eprintln!("{}", &line[..at]);
+                }
+                return Ok(rec);
+            }
+            eprint!("{line}");
+        }
+    }
+
+    fn stop(&mut self) {
+        if let Some(mut r) = self.running.take() {
+            let _ = r.child.kill();
+            let _ = r.child.wait();
+        }
+    }
+}
+
+impl Drop for WorkerProcess {
+    fn drop(&mut self) {
+        if let Some(r) = self.running.take() {
+            let Running { mut child, stdin, stdout } = r;
+            // the end of its input ends the worker's loop
+            drop(stdin);
+            drop(stdout);
+            let _ = child.wait();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(index: u64, seed: u64) -> TrialRecord {
+        TrialRecord {
+            trial: index,
+            seed,
+            success: true,
+            failure_stage: None,
+            objects: vec![],
+            unexpected_contacts: 0,
+            contacts: vec![],
+            sim_time_s: 1.5,
+            wall_time_s: 0.1,
+            profile: Default::default(),
+            started_unix_s: 0.0,
+            finished_unix_s: 0.0,
+            error: None,
+        }
+    }
+
+    fn sh(script: &str) -> WorkerCommand {
+        WorkerCommand { program: "sh".into(), args: vec!["-c".into(), script.into()] }
+    }
+
+    #[test]
+    fn serve_answers_each_request_with_one_record_line() {
+        let input = b"3 17\n\n8 99\n".as_slice();
+        let mut out = Vec::new();
+        serve(input, &mut out, record).expect("serves");
+        let text = String::from_utf8(out).expect("utf8");
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 2);
+        for (line, (i, s)) in lines.iter().zip([(3, 17), (8, 99)]) {
+            let json = line.strip_prefix(RECORD_PREFIX).expect("prefixed");
+            let r: TrialRecord = serde_json::from_str(json).expect("a record");
+            assert_eq!((r.trial, r.seed), (i, s));
+        }
+        let e = serve(b"3 x\n".as_slice(), Vec::new(), record).expect_err("bad request");
+        assert!(e.to_string().contains("line 1"), "{e}");
+    }
+
+    #[test]
+    fn a_worker_that_dies_during_a_trial_is_a_crash_record_and_is_replaced() {
+        // answers its first request with other output and then a record, dies on the second
+        let rec = serde_json::to_string(&record(4, 5)).expect("json");
+        let script = format!(
+            "read a; echo 'WARNING: from C'; echo '{RECORD_PREFIX}{}'; read b; exit 3",
+            rec.replace('\'', "'\\''")
+        );
+        let mut w = WorkerProcess::new(sh(&script));
+        let ok = w.run(4, 5);
+        assert!(ok.success && ok.error.is_none(), "{:?}", ok.error);
+        let dead = w.run(6, 7);
+        assert!(!dead.success);
+        assert_eq!((dead.trial, dead.seed), (6, 7));
+        assert_eq!(dead.failure_stage, Some(crate::task::FailureStage::Crash));
+        let msg = dead.error.unwrap_or_default();
+        assert!(msg.contains("ended during the trial") && msg.contains('3'), "{msg}");
+        // a new process for the next trial: it answers the first request again
+        let again = w.run(4, 5);
+        assert!(again.success, "{:?}", again.error);
+    }
+
+    #[test]
+    fn a_worker_answering_for_another_trial_or_missing_is_a_crash_record() {
+        let rec = serde_json::to_string(&record(1, 1)).expect("json");
+        let mut w = WorkerProcess::new(sh(&format!("read a; echo '{RECORD_PREFIX}{rec}'")));
+        let wrong = w.run(2, 2);
+        assert!(wrong.error.unwrap_or_default().contains("instead of trial 2"));
+        let mut none = WorkerProcess::new(WorkerCommand { program: "/nonexistent/kg-worker".into(), args: vec![] });
+        let r = none.run(0, 1);
+        assert!(!r.success && r.error.unwrap_or_default().contains("cannot start"));
+    }
+}
