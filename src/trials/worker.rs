@@ -23,6 +23,8 @@ use std::ffi::OsString;
 use std::io::{BufRead, BufReader, Write};
 use std::path::PathBuf;
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
 
 /// What starts a worker's result line on its stdout.
 pub const RECORD_PREFIX: &str = "kinect-grasp-record ";
@@ -104,18 +106,121 @@ struct Running {
     child: Child,
     stdin: ChildStdin,
     stdout: BufReader<ChildStdout>,
+    watchdog: Watchdog,
+}
+
+/// What the watchdog thread of a worker process watches.
+#[derive(Default)]
+struct Watch {
+    /// When the trial in progress must have been answered.
+    deadline: Option<Instant>,
+    /// It killed the process.
+    fired: bool,
+    /// The thread is to end.
+    quit: bool,
+}
+
+/// A thread that kills the worker process (SIGKILL) when a trial's answer is not in by its
+/// deadline: a trial that hangs inside one call, where the run's own wall-clock check cannot
+/// come, ends as a failure of its own and the batch goes on.
+struct Watchdog {
+    state: Arc<(Mutex<Watch>, Condvar)>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Watchdog {
+    fn start(pid: u32) -> Self {
+        let state = Arc::new((Mutex::new(Watch::default()), Condvar::new()));
+        let shared = Arc::clone(&state);
+        let thread = std::thread::spawn(move || {
+            let (lock, cv) = &*shared;
+            let Ok(mut w) = lock.lock() else { return };
+            while !w.quit {
+                match w.deadline {
+                    Some(d) if Instant::now() >= d => {
+                        kill(pid);
+                        w.fired = true;
+                        w.deadline = None;
+                    }
+                    Some(d) => match cv.wait_timeout(w, d.saturating_duration_since(Instant::now())) {
+                        Ok((g, _)) => w = g,
+                        Err(_) => return,
+                    },
+                    None => match cv.wait(w) {
+                        Ok(g) => w = g,
+                        Err(_) => return,
+                    },
+                }
+            }
+        });
+        Self { state, thread: Some(thread) }
+    }
+
+    fn update(&self, f: impl FnOnce(&mut Watch)) -> bool {
+        let (lock, cv) = &*self.state;
+        let fired = match lock.lock() {
+            Ok(mut w) => {
+                f(&mut w);
+                w.fired
+            }
+            Err(_) => false,
+        };
+        cv.notify_all();
+        fired
+    }
+
+    /// Arms the watchdog for the trial being handed over.
+    fn arm(&self, limit: Duration) {
+        self.update(|w| {
+            w.deadline = Some(Instant::now() + limit);
+            w.fired = false;
+        });
+    }
+
+    /// Disarms it (before the process is waited for, so its pid is never reused under it);
+    /// whether it fired.
+    fn disarm(&self) -> bool {
+        self.update(|w| w.deadline = None)
+    }
+}
+
+impl Drop for Watchdog {
+    fn drop(&mut self) {
+        self.update(|w| {
+            w.deadline = None;
+            w.quit = true;
+        });
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn kill(pid: u32) {
+    #[cfg(unix)]
+    {
+        // SAFETY: kill has no memory preconditions; the pid is the worker's, not yet waited
+        // for (the watchdog is disarmed before every wait).
+        unsafe {
+            libc::kill(pid as libc::pid_t, libc::SIGKILL);
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = pid;
 }
 
 /// One worker process, started on its first trial and again after one that ended it.
 pub struct WorkerProcess {
     command: WorkerCommand,
+    limit: Duration,
     running: Option<Running>,
 }
 
 impl WorkerProcess {
-    /// A worker that starts `command` when it is first needed.
-    pub fn new(command: WorkerCommand) -> Self {
-        Self { command, running: None }
+    /// A worker that starts `command` when it is first needed, and is killed when a trial's
+    /// answer takes longer than `limit` (the trial is then a crash record saying so).
+    pub fn new(command: WorkerCommand, limit: Duration) -> Self {
+        Self { command, limit, running: None }
     }
 
     /// Runs trial `index` with `seed` in the worker process. Never fails: a worker that cannot
@@ -146,36 +251,57 @@ impl WorkerProcess {
             let _ = child.wait();
             return Err("started without its pipes".into());
         };
-        Ok(Running { child, stdin, stdout: BufReader::new(stdout) })
+        let watchdog = Watchdog::start(child.id());
+        Ok(Running { child, stdin, stdout: BufReader::new(stdout), watchdog })
     }
 
     fn try_run(&mut self, index: u64, seed: u64) -> Result<TrialRecord, String> {
         if self.running.is_none() {
             self.running = Some(self.start()?);
         }
+        let limit = self.limit;
         let Some(r) = self.running.as_mut() else { return Err("not running".into()) };
+        r.watchdog.arm(limit);
+        let answer = Self::exchange(r, index, seed);
+        let killed = r.watchdog.disarm();
+        match answer {
+            Err(_) if killed => Err(format!("gave no answer within {:.0} s and was killed", limit.as_secs_f64())),
+            Err(Exchange::Ended) => {
+                let status = r.child.wait().map(|s| s.to_string()).unwrap_or_else(|e| e.to_string());
+                Err(format!("ended during the trial ({status})"))
+            }
+            Err(Exchange::Failed(msg)) => Err(msg),
+            Ok(rec) => Ok(rec),
+        }
+    }
+
+    /// Hands the trial over and reads lines up to its record.
+    fn exchange(r: &mut Running, index: u64, seed: u64) -> Result<TrialRecord, Exchange> {
         writeln!(r.stdin, "{index} {seed}").and_then(|_| r.stdin.flush()).map_err(|e| {
-            let status = r.child.try_wait().ok().flatten().map(|s| format!(" ({s})")).unwrap_or_default();
-            format!("cannot hand it the trial: {e}{status}")
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                Exchange::Ended
+            } else {
+                Exchange::Failed(format!("cannot hand it the trial: {e}"))
+            }
         })?;
         let mut line = String::new();
         loop {
             line.clear();
-            let n = r.stdout.read_line(&mut line).map_err(|e| format!("cannot read its answer: {e}"))?;
+            let n =
+                r.stdout.read_line(&mut line).map_err(|e| Exchange::Failed(format!("cannot read its answer: {e}")))?;
             if n == 0 {
-                let status = r.child.wait().map(|s| s.to_string()).unwrap_or_else(|e| e.to_string());
-                return Err(format!("ended during the trial ({status})"));
+                return Err(Exchange::Ended);
             }
             // a line of the worker's own C output may have been flushed just before the record
             if let Some(at) = line.find(RECORD_PREFIX) {
                 let json = line[at + RECORD_PREFIX.len()..].trim();
-                let rec: TrialRecord =
-                    serde_json::from_str(json).map_err(|e| format!("answered with a bad record: {e}"))?;
+                let rec: TrialRecord = serde_json::from_str(json)
+                    .map_err(|e| Exchange::Failed(format!("answered with a bad record: {e}")))?;
                 if rec.trial != index || rec.seed != seed {
-                    return Err(format!(
+                    return Err(Exchange::Failed(format!(
                         "answered for trial {} seed {} instead of trial {index} seed {seed}",
                         rec.trial, rec.seed
-                    ));
+                    )));
                 }
                 if at > 0 {
                     eprintln!("{}", &line[..at]);
@@ -186,6 +312,7 @@ impl WorkerProcess {
         }
     }
 
+    /// Ends the process now (after a failed trial: it may be hung or half-dead).
     fn stop(&mut self) {
         if let Some(mut r) = self.running.take() {
             let _ = r.child.kill();
@@ -194,10 +321,19 @@ impl WorkerProcess {
     }
 }
 
+/// How handing a trial to a worker went wrong.
+enum Exchange {
+    /// The process ended (its pipes closed).
+    Ended,
+    /// Anything else, said.
+    Failed(String),
+}
+
 impl Drop for WorkerProcess {
     fn drop(&mut self) {
         if let Some(r) = self.running.take() {
-            let Running { mut child, stdin, stdout } = r;
+            let Running { mut child, stdin, stdout, watchdog } = r;
+            drop(watchdog);
             // the end of its input ends the worker's loop
             drop(stdin);
             drop(stdout);
@@ -257,7 +393,7 @@ mod tests {
             "read a; echo 'WARNING: from C'; echo '{RECORD_PREFIX}{}'; read b; exit 3",
             rec.replace('\'', "'\\''")
         );
-        let mut w = WorkerProcess::new(sh(&script));
+        let mut w = WorkerProcess::new(sh(&script), Duration::from_secs(60));
         let ok = w.run(4, 5);
         assert!(ok.success && ok.error.is_none(), "{:?}", ok.error);
         let dead = w.run(6, 7);
@@ -274,11 +410,38 @@ mod tests {
     #[test]
     fn a_worker_answering_for_another_trial_or_missing_is_a_crash_record() {
         let rec = serde_json::to_string(&record(1, 1)).expect("json");
-        let mut w = WorkerProcess::new(sh(&format!("read a; echo '{RECORD_PREFIX}{rec}'")));
+        let mut w = WorkerProcess::new(sh(&format!("read a; echo '{RECORD_PREFIX}{rec}'")), Duration::from_secs(60));
         let wrong = w.run(2, 2);
         assert!(wrong.error.unwrap_or_default().contains("instead of trial 2"));
-        let mut none = WorkerProcess::new(WorkerCommand { program: "/nonexistent/kg-worker".into(), args: vec![] });
+        let mut none = WorkerProcess::new(
+            WorkerCommand { program: "/nonexistent/kg-worker".into(), args: vec![] },
+            Duration::from_secs(60),
+        );
         let r = none.run(0, 1);
         assert!(!r.success && r.error.unwrap_or_default().contains("cannot start"));
+    }
+
+    #[test]
+    fn a_worker_that_hangs_is_killed_at_its_limit_and_recorded() {
+        let rec = serde_json::to_string(&record(2, 3)).expect("json");
+        // hangs on its first trial, answers the next one (a new process)
+        let script =
+            format!("if [ -e \"$0\" ]; then rm \"$0\"; read a; exec sleep 30; fi; read a; echo '{RECORD_PREFIX}{rec}'");
+        let flag = std::env::temp_dir().join(format!("kg-hang-{}", std::process::id()));
+        std::fs::write(&flag, b"").expect("flag");
+        let cmd = WorkerCommand {
+            program: "sh".into(),
+            args: vec!["-c".into(), script.into(), flag.clone().into_os_string()],
+        };
+        let mut w = WorkerProcess::new(cmd, Duration::from_millis(500));
+        let t0 = Instant::now();
+        let hung = w.run(0, 1);
+        let took = t0.elapsed();
+        assert!(!hung.success && hung.failure_stage == Some(crate::task::FailureStage::Crash));
+        assert!(hung.error.unwrap_or_default().contains("no answer within"), "{took:?}");
+        assert!(took < Duration::from_secs(10), "killed at its limit, not after the sleep: {took:?}");
+        let next = w.run(2, 3);
+        assert!(next.success, "{:?}", next.error);
+        let _ = std::fs::remove_file(&flag);
     }
 }
