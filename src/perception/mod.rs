@@ -15,7 +15,8 @@
 //! Use ([`Detector`]): build a [`Background`] from N frames of the empty table, then
 //! `Detector::new(params, calibration, background)` and call [`Detector::process`] on every
 //! frame with its timestamp. A component becomes a [`Target`] only once it is unchanged against
-//! the frame taken `stable_window_s` earlier.
+//! the frame taken `stable_window_s` earlier, and against the one half as old
+//! (`stable_references`).
 
 pub mod background;
 pub mod grasp_point;
@@ -122,6 +123,11 @@ pub struct DetectorParams {
     /// Eq. 5 window: the frame compared against is the newest one at least this old, s
     /// (default 2.0).
     pub stable_window_s: f64,
+    /// Eq. 5 is checked against this many frames, `stable_window_s·k/n` old for k = n … 1
+    /// (default 2: 2 s and 1 s). With one (the paper's eq. 5 as written) something that swings
+    /// to and fro is "unchanged" whenever it passes where it was a window before; it must then
+    /// also be where it was half a window before. A component must be stable against each.
+    pub stable_references: usize,
     /// Eq. 5 threshold δs(z) = `stable_delta_m + stable_delta_per_m2·z²`, m (default 0.015).
     pub stable_delta_m: f64,
     /// Eq. 5 threshold, quadratic part, m per m² (default 0.004).
@@ -185,6 +191,7 @@ impl Default for DetectorParams {
             top_above_sigmas: 4.0,
             top_smooth_above_m: 0.001,
             stable_window_s: 2.0,
+            stable_references: 2,
             stable_delta_m: 0.015,
             stable_delta_per_m2: 0.004,
             stable_fraction: 0.9,
@@ -239,6 +246,12 @@ impl DetectorParams {
         nonneg("top_band_sigmas", self.top_band_sigmas)?;
         nonneg("top_above_sigmas", self.top_above_sigmas)?;
         nonneg("stable_window_s", self.stable_window_s)?;
+        if self.stable_references == 0 || self.stable_references > 20 {
+            return Err(PerceptionError::BadParams {
+                field: "stable_references",
+                message: format!("must be 1 to 20, got {}", self.stable_references),
+            });
+        }
         nonneg("stable_delta_m", self.stable_delta_m)?;
         nonneg("stable_delta_per_m2", self.stable_delta_per_m2)?;
         frac("stable_fraction", self.stable_fraction)?;
@@ -581,12 +594,29 @@ impl Detector {
         // eq. 5 per component, and per blob of the mask: a component cut (at a depth jump)
         // from a blob with a moving part counts as moving too, as the whole blob did before the
         // cut (a person's hand that pauses above the object it lets go of is not an object)
+        // the other references (younger), checked only where the window's own one holds
+        let younger: Vec<&DepthImage> = (1..p.stable_references)
+            .rev()
+            .filter_map(|k| {
+                let age = p.stable_window_s * k as f64 / p.stable_references as f64;
+                self.history.reference(time_s, age).map(|(_, f)| f)
+            })
+            .collect();
         let stable: Vec<Option<f64>> = comps
             .iter()
             .map(|c| {
                 let sized = c.pixels.len() >= p.min_area_px && c.pixels.len() <= p.max_area_px;
                 match reference {
-                    Some((_, r)) if sized => Some(stability::unchanged_fraction(frame, r, &c.pixels, &p)),
+                    Some((_, r)) if sized => {
+                        let mut f = stability::unchanged_fraction(frame, r, &c.pixels, &p);
+                        for y in &younger {
+                            if f < p.stable_fraction {
+                                break;
+                            }
+                            f = f.min(stability::unchanged_fraction(frame, y, &c.pixels, &p));
+                        }
+                        Some(f)
+                    }
                     _ => None,
                 }
             })
@@ -948,6 +978,49 @@ pub(crate) mod tests {
         assert!(d.targets.is_empty());
         assert_eq!(d.components.first().map(|c| c.status), Some(ComponentStatus::Moving));
         assert!(det.process(&b, 1.0, None).is_err(), "time going back is an error");
+    }
+
+    /// An object swinging to and fro (a column, 10 cm either way, period 4.8 s) passes where it
+    /// was 2 s before twice a period. Eq. 5 against that one frame takes it for stable there and
+    /// reports it; against the frames 2 s and 1 s old it is never stable while it swings, and is
+    /// reported once it stands still.
+    #[test]
+    fn something_swinging_to_and_fro_is_not_stable_against_two_references() {
+        let calib = oblique_camera();
+        let column = |y: f64| Solid::Box { x: -0.60, y, yaw: 0.0, hl: 0.05, hw: 0.04, h: 0.30 };
+        let swing = |t: f64| -0.15 + 0.10 * (2.0 * std::f64::consts::PI * t / 4.8).sin();
+        let run = |references: usize| {
+            let bg = Background::from_frames(&[render(&calib, &[])]).expect("background");
+            let params = DetectorParams { stable_references: references, ..DetectorParams::default() };
+            let mut det = Detector::new(params, calib, bg).expect("detector");
+            let mut reported_swinging = Vec::new();
+            let mut k = 0;
+            while (k as f64) / 30.0 < 12.0 {
+                let t = k as f64 / 30.0;
+                let d = det.process(&render(&calib, &[column(swing(t))]), t, None).expect("frame");
+                if !d.targets.is_empty() {
+                    reported_swinging.push(t);
+                }
+                k += 1;
+            }
+            // it stops where it is at 12 s
+            let still = column(swing(12.0));
+            let mut reported_at = None;
+            while reported_at.is_none() && (k as f64) / 30.0 < 16.0 {
+                let t = k as f64 / 30.0;
+                let d = det.process(&render(&calib, &[still]), t, None).expect("frame");
+                reported_at = d.targets.first().map(|_| t);
+                k += 1;
+            }
+            (reported_swinging, reported_at)
+        };
+        let (one, _) = run(1);
+        assert!(!one.is_empty(), "against one reference the swinging column is taken for stable at times");
+        let (two, still) = run(2);
+        assert!(two.is_empty(), "reported while swinging at {two:?}");
+        let still = still.expect("reported once it stands still");
+        assert!(still <= 12.0 + 2.0 + 0.2, "reported at {still:.2} s");
+        println!("one reference: reported while swinging at {:.2?}; two: once still, at {still:.2} s", one);
     }
 
     #[test]
