@@ -190,8 +190,8 @@ pub fn run(a: TrialsArgs) -> anyhow::Result<u8> {
         }
     }
     let command = worker::WorkerCommand { program: std::env::current_exe()?, args };
-    // a trial's own wall-clock check comes between simulation steps; a worker that gives no
-    // answer a minute after it is killed (a hang inside one call)
+    // a trial's own wall-clock check comes between simulation steps; a worker still without an
+    // answer a minute past that limit hangs inside one call, and is killed
     let limit = std::time::Duration::from_secs_f64(opts.wall_limit_s + 60.0);
     let new_runner = || -> batch::Runner<'_> {
         let mut w = worker::WorkerProcess::new(command.clone(), limit);
