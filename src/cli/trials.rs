@@ -189,7 +189,11 @@ pub fn run(a: TrialsArgs) -> anyhow::Result<u8> {
             args.push(p.clone().into_os_string());
         }
     }
-    let command = worker::WorkerCommand { program: std::env::current_exe()?, args };
+    // on Linux the running image itself, so that a rebuild during the batch (cargo replaces the
+    // file) cannot give its workers another program
+    let proc_exe = PathBuf::from("/proc/self/exe");
+    let program = if proc_exe.exists() { proc_exe } else { std::env::current_exe()? };
+    let command = worker::WorkerCommand { program, args };
     // a trial's own wall-clock check comes between simulation steps; a worker still without an
     // answer a minute past that limit hangs inside one call, and is killed
     let limit = std::time::Duration::from_secs_f64(opts.wall_limit_s + 60.0);
