@@ -144,8 +144,9 @@ fn a_worker_killed_mid_trial_is_recorded_and_the_batch_goes_on() {
     assert_eq!(workers.len(), 2, "two worker processes");
     // well inside the first trials (each takes seconds)
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let killed = std::process::Command::new("kill").args(["-9", &workers[0].to_string()]).status().expect("kill");
-    assert!(killed.success());
+    // SAFETY: kill has no memory preconditions; the pid is a live child of the batch
+    let killed = unsafe { libc::kill(workers[0] as libc::pid_t, libc::SIGKILL) };
+    assert_eq!(killed, 0, "kill");
     let status = batch.wait().expect("batch ends");
     assert!(status.success(), "exit {status:?}");
     let text = std::fs::read_to_string(&out).expect("results");
