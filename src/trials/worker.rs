@@ -264,7 +264,7 @@ impl WorkerProcess {
         r.watchdog.arm(limit);
         let answer = Self::exchange(r, index, seed);
         let killed = r.watchdog.disarm();
-        match answer {
+        let result = match answer {
             Err(_) if killed => Err(format!("gave no answer within {:.0} s and was killed", limit.as_secs_f64())),
             Err(Exchange::Ended) => {
                 let status = r.child.wait().map(|s| s.to_string()).unwrap_or_else(|e| e.to_string());
@@ -272,7 +272,12 @@ impl WorkerProcess {
             }
             Err(Exchange::Failed(msg)) => Err(msg),
             Ok(rec) => Ok(rec),
+        };
+        if killed && result.is_ok() {
+            // the answer came in as the watchdog fired: the record stands, the process is gone
+            self.stop();
         }
+        result
     }
 
     /// Hands the trial over and reads lines up to its record.
