@@ -591,10 +591,7 @@ impl Detector {
         let mut top_dbg = dbg.as_ref().map(|_| vec![false; frame.data.len()]);
         let mut new_tracks = Vec::new();
         let mut new_cache = Vec::new();
-        // eq. 5 per component, and per blob of the mask: a component cut (at a depth jump)
-        // from a blob with a moving part counts as moving too, as the whole blob did before the
-        // cut (a person's hand that pauses above the object it lets go of is not an object)
-        // the other references (younger), checked only where the window's own one holds
+        // eq. 5's other references (younger), checked only where the window's own one holds
         let younger: Vec<&DepthImage> = (1..p.stable_references)
             .rev()
             .filter_map(|k| {
@@ -602,6 +599,9 @@ impl Detector {
                 self.history.reference(time_s, age).map(|(_, f)| f)
             })
             .collect();
+        // eq. 5 per component, and per blob of the mask: a component cut (at a depth jump)
+        // from a blob with a moving part counts as moving too, as the whole blob did before the
+        // cut (a person's hand that pauses above the object it lets go of is not an object)
         let stable: Vec<Option<f64>> = comps
             .iter()
             .map(|c| {

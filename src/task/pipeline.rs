@@ -440,8 +440,6 @@ impl Motion {
         Ok(Self { arm, statics, params: crate::planning::PlanParams::deterministic(), seed, plans: 0, held: None })
     }
 
-    /// The planner's parameters with iteration budgets only: the wall-clock caps (whole plan,
-    /// smoothing, each IK solve) are far above what the iteration budgets take.
     /// The measured joint vector as a planning start: within [`START_LIMIT_SLACK_RAD`] outside a
     /// joint limit (the servos overshoot, contacts push) it is taken at the limit, so that a
     /// plan from the arm's actual pose is not refused as invalid input; further out it is left
