@@ -3,7 +3,9 @@
 //! detector then runs at 30 Hz timestamps so every frame is compared against one 2 s earlier
 //! and every object is fitted on every frame.
 use criterion::{Criterion, criterion_group, criterion_main};
-use kinect_grasp::camera::{CameraCalibration, DepthImage, KinectNoise, KinectNoiseParams, kinect_depth_intrinsics};
+use kinect_grasp::camera::{
+    CameraCalibration, DepthImage, KinectNoise, KinectNoiseParams, NoiseBuffers, kinect_depth_intrinsics,
+};
 use kinect_grasp::kinematics::{ArmModel, HandConfig};
 use kinect_grasp::math::{JointVector, Pose, Vec3};
 use kinect_grasp::perception::{Background, Detector, DetectorParams};
@@ -89,8 +91,20 @@ fn bench(c: &mut Criterion) {
     c.bench_function("robot_mask/arm_over_table_with_shadow", |b| {
         b.iter(|| {
             k += 1;
-            black_box(robot_mask(&arm, &qs[k % qs.len()], &hand, &calib, &[], 4.0, Some(&shadow)))
+            black_box(robot_mask(&arm, &qs[k % qs.len()], &hand, &calib, &[], 4.0, Some(&shadow), None))
         })
+    });
+    // as the closed loop computes it: only where the detector reads
+    let region = det.read_region().to_vec();
+    c.bench_function("robot_mask/within_the_read_region", |b| {
+        b.iter(|| {
+            k += 1;
+            black_box(robot_mask(&arm, &qs[k % qs.len()], &hand, &calib, &[], 4.0, Some(&shadow), Some(&region)))
+        })
+    });
+    // fresh buffers each frame, as `apply` has: every row's surface terms computed
+    c.bench_function("kinect_noise/apply_within_the_read_region", |b| {
+        b.iter(|| black_box(noise.apply_within(black_box(&clean), &mut rng, &mut NoiseBuffers::default(), &region)))
     });
 }
 

@@ -124,18 +124,26 @@ pub struct NoiseBuffers {
     /// Per column of a row: the lateral source pixel, and the axial deviate.
     pick: Vec<u32>,
     dev: Vec<f32>,
+    /// The pixels the terms are kept for: per row, the columns of the output
+    /// ([`KinectNoise::apply_within`]'s spans; `None`: every pixel).
+    spans: Option<Vec<(usize, usize)>>,
+    /// Per row, the columns whose surface terms are kept: the output's, widened by the largest
+    /// lateral shift on every side (`(0, 0)`: none).
+    cols: Vec<(usize, usize)>,
 }
 
 impl NoiseBuffers {
     /// Takes `clean` (`width * height` pixels, both > 0) as the last frame of `model`: on `fresh`
     /// every row is new and the buffers are sized to it, otherwise only the rows whose bits
     /// differ from the previous frame are marked changed and copied. Then marks the dirty rows.
-    fn take_frame(&mut self, model: &KinectNoise, clean: &DepthImage, fresh: bool) {
+    fn take_frame(&mut self, model: &KinectNoise, clean: &DepthImage, spans: Option<&[(usize, usize)]>, fresh: bool) {
         let (w, h) = (clean.width, clean.height);
         let pw = w + 2;
         if fresh {
             self.model = Some(*model);
             self.width = w;
+            self.spans = spans.map(<[_]>::to_vec);
+            self.cols = surface_columns(w, h, spans);
             self.prev.clear();
             self.prev.extend_from_slice(&clean.data);
             self.lat.clear();
@@ -159,9 +167,11 @@ impl NoiseBuffers {
                 self.changed.push(differ);
             }
         }
-        let changed = &self.changed;
+        let (changed, cols) = (&self.changed, &self.cols);
         self.dirty.clear();
-        self.dirty.extend((0..h).map(|v| changed[v] || (v > 0 && changed[v - 1]) || (v + 1 < h && changed[v + 1])));
+        self.dirty.extend((0..h).map(|v| {
+            cols[v].0 < cols[v].1 && (changed[v] || (v > 0 && changed[v - 1]) || (v + 1 < h && changed[v + 1]))
+        }));
         for (v, row) in clean.data.chunks_exact(w).enumerate() {
             if changed[v] {
                 let dst = &mut self.pad[(v + 1) * pw + 1..(v + 1) * pw + 1 + w];
@@ -171,6 +181,25 @@ impl NoiseBuffers {
             }
         }
     }
+}
+
+/// Per row of a `w`×`h` frame, the columns whose surface terms a frame with output `spans`
+/// reads (`None`: all): a pixel's lateral source lies at most [`MAX_SHIFT_PX`] away along u and
+/// v, so each row takes the hull of its neighbours' spans within that many rows, widened by as
+/// many columns. `(0, 0)` for a row read by no output pixel.
+fn surface_columns(w: usize, h: usize, spans: Option<&[(usize, usize)]>) -> Vec<(usize, usize)> {
+    let Some(spans) = spans else { return vec![(0, w); h] };
+    let r = MAX_SHIFT_PX as usize;
+    (0..h)
+        .map(|v| {
+            let near = spans.iter().take((v + r + 1).min(h)).skip(v.saturating_sub(r));
+            let (lo, hi) = near
+                .map(|&(a, b)| (a.min(w), b.min(w)))
+                .filter(|(a, b)| a < b)
+                .fold((usize::MAX, 0), |(lo, hi), (a, b)| (lo.min(a), hi.max(b)));
+            if lo < hi { (lo.saturating_sub(r), (hi + r).min(w)) } else { (0, 0) }
+        })
+        .collect()
 }
 
 /// Whether two rows of depth differ in any bit (NaN payloads and the sign of zero included).
@@ -287,12 +316,34 @@ impl KinectNoise {
     /// The per-pixel loop runs on the widest vector unit the CPU has (AVX-512 or AVX2 on
     /// x86-64, found at run time); every variant gives the same bits as the portable one.
     pub fn apply_with(&self, clean: &DepthImage, rng: &mut impl Rng, buf: &mut NoiseBuffers) -> DepthImage {
-        self.apply_on(clean, rng, buf, Kernel::best())
+        self.apply_on(clean, rng, buf, None, Kernel::best())
     }
 
-    /// [`Self::apply_with`] with the per-pixel loop of `kernel` (a kernel the CPU lacks runs the
-    /// portable loop).
-    fn apply_on(&self, clean: &DepthImage, rng: &mut impl Rng, buf: &mut NoiseBuffers, kernel: Kernel) -> DepthImage {
+    /// [`Self::apply_with`] on part of the frame, for a reader that looks at no other pixel (the
+    /// detector's [`crate::perception::Detector::read_region`]): on row `v`, the columns
+    /// `spans[v].0..spans[v].1` (rows past `spans`' end: none). Those pixels get the same bits
+    /// as in the whole noisy frame of [`Self::apply_with`] with the same `rng`; every other
+    /// pixel is 0 (invalid). Only the surface terms those pixels read are computed.
+    pub fn apply_within(
+        &self,
+        clean: &DepthImage,
+        rng: &mut impl Rng,
+        buf: &mut NoiseBuffers,
+        spans: &[(usize, usize)],
+    ) -> DepthImage {
+        self.apply_on(clean, rng, buf, Some(spans), Kernel::best())
+    }
+
+    /// [`Self::apply_within`] (`spans`; `None`: every pixel) with the per-pixel loop of `kernel`
+    /// (a kernel the CPU lacks runs the portable loop).
+    fn apply_on(
+        &self,
+        clean: &DepthImage,
+        rng: &mut impl Rng,
+        buf: &mut NoiseBuffers,
+        spans: Option<&[(usize, usize)]>,
+        kernel: Kernel,
+    ) -> DepthImage {
         let (w, h) = (clean.width, clean.height);
         if clean.data.len() != w * h {
             return DepthImage::new(w, h);
@@ -303,10 +354,11 @@ impl KinectNoise {
             return out;
         }
         let seed = rng.next_u64();
-        let fresh = buf.prev.len() != w * h || buf.width != w || buf.model != Some(*self);
-        buf.take_frame(self, clean, fresh);
-        let NoiseBuffers { lat, src, pad, dirty, .. } = buf;
-        self.surface_terms(w, h, pad, lat, src, dirty);
+        let fresh =
+            buf.prev.len() != w * h || buf.width != w || buf.model != Some(*self) || buf.spans.as_deref() != spans;
+        buf.take_frame(self, clean, spans, fresh);
+        let NoiseBuffers { lat, src, pad, dirty, cols, .. } = buf;
+        self.surface_terms(w, h, pad, lat, src, dirty, cols);
         if p.shadow {
             self.shadow_into(clean, dirty, src);
         }
@@ -322,7 +374,7 @@ impl KinectNoise {
             lateral: p.lateral,
             axial: p.axial,
         };
-        frame.noise(kernel, seed, &mut buf.pick, &mut buf.dev, &mut out.data);
+        frame.noise(kernel, seed, spans, &mut buf.pick, &mut buf.dev, &mut out.data);
         out
     }
 
@@ -331,28 +383,39 @@ impl KinectNoise {
     /// that pixel) into `lat`, and `[z, σz]` of the pixel as a lateral source into `src` (`[0, 0]`
     /// where the depth is invalid or the incidence exceeds the limit; the shadow is applied
     /// separately). The same normals as [`Self::angles`], computed with cosines in f32. Only the
-    /// rows `v` with `rows[v]` are written.
+    /// rows `v` with `rows[v]` are written, and of those the columns `cols[v].0..cols[v].1`.
     ///
     /// The loop is plain Rust the compiler vectorises; on x86-64 with AVX2 it runs a copy
     /// compiled for 256-bit vectors (the same IEEE operations in the same order, so the same
     /// bits: the compiler neither fuses nor reorders float arithmetic).
-    fn surface_terms(&self, w: usize, h: usize, pad: &[f32], lat: &mut [f32], src: &mut [[f32; 2]], rows: &[bool]) {
+    #[allow(clippy::too_many_arguments)]
+    fn surface_terms(
+        &self,
+        w: usize,
+        h: usize,
+        pad: &[f32],
+        lat: &mut [f32],
+        src: &mut [[f32; 2]],
+        rows: &[bool],
+        cols: &[(usize, usize)],
+    ) {
         #[cfg(target_arch = "x86_64")]
         if x86::has_avx512() {
             // SAFETY: the CPU has AVX2, AVX-512F, AVX-512DQ and AVX-512VL (checked at run time)
-            return unsafe { self.surface_terms_avx512(w, h, pad, lat, src, rows) };
+            return unsafe { self.surface_terms_avx512(w, h, pad, lat, src, rows, cols) };
         }
         #[cfg(target_arch = "x86_64")]
         if x86::has_avx2() {
             // SAFETY: the CPU has AVX2 (checked at run time)
-            return unsafe { self.surface_terms_avx2(w, h, pad, lat, src, rows) };
+            return unsafe { self.surface_terms_avx2(w, h, pad, lat, src, rows, cols) };
         }
-        self.surface_terms_portable(w, h, pad, lat, src, rows)
+        self.surface_terms_portable(w, h, pad, lat, src, rows, cols)
     }
 
     /// [`Self::surface_terms`] compiled for AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
     fn surface_terms_avx2(
         &self,
         w: usize,
@@ -361,13 +424,15 @@ impl KinectNoise {
         lat: &mut [f32],
         src: &mut [[f32; 2]],
         rows: &[bool],
+        cols: &[(usize, usize)],
     ) {
-        self.surface_terms_portable(w, h, pad, lat, src, rows)
+        self.surface_terms_portable(w, h, pad, lat, src, rows, cols)
     }
 
     /// [`Self::surface_terms`] compiled for AVX-512.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl")]
+    #[allow(clippy::too_many_arguments)]
     fn surface_terms_avx512(
         &self,
         w: usize,
@@ -376,12 +441,14 @@ impl KinectNoise {
         lat: &mut [f32],
         src: &mut [[f32; 2]],
         rows: &[bool],
+        cols: &[(usize, usize)],
     ) {
-        self.surface_terms_portable(w, h, pad, lat, src, rows)
+        self.surface_terms_portable(w, h, pad, lat, src, rows, cols)
     }
 
     /// The loop of [`Self::surface_terms`], inlined into each of its compiled copies.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn surface_terms_portable(
         &self,
         w: usize,
@@ -390,6 +457,7 @@ impl KinectNoise {
         lat: &mut [f32],
         src: &mut [[f32; 2]],
         rows: &[bool],
+        cols: &[(usize, usize)],
     ) {
         let k = &self.intrinsics;
         let p = &self.params;
@@ -418,7 +486,8 @@ impl KinectNoise {
             let (x_row, xr_row) = (&xs[..w], &xs[1..w + 1]);
             let lat_row = &mut lat[v * w..(v + 1) * w];
             let src_row = &mut src[v * w..(v + 1) * w];
-            for u in 0..w {
+            let (u0, u1) = cols.get(v).map_or((0, w), |&(a, b)| (a.min(w), b.min(w)));
+            for u in u0..u1 {
                 let (z, zl, zr, zu, zd) = (zc_row[u], zl_row[u], zr_row[u], up[u], dn[u]);
                 let (xn, xr) = (x_row[u], xr_row[u]);
                 // one-sided differences toward the neighbour with the smaller depth jump
@@ -749,32 +818,49 @@ impl Kernel {
 }
 
 impl Frame<'_> {
-    /// The noisy frame into `out` (`w * h`, zeroed), with the generator seeded by `seed`;
-    /// `pick` and `dev` are scratch rows of at least `w`.
-    fn noise(&self, kernel: Kernel, seed: u64, pick: &mut [u32], dev: &mut [f32], out: &mut [f32]) {
+    /// The noisy frame into `out` (`w * h`, zeroed), with the generator seeded by `seed`:
+    /// on every row `v` the columns `spans[v].0..spans[v].1` (`None`: every pixel), the others
+    /// left as they are. `pick` and `dev` are scratch rows of at least `w`.
+    fn noise(
+        &self,
+        kernel: Kernel,
+        seed: u64,
+        spans: Option<&[(usize, usize)]>,
+        pick: &mut [u32],
+        dev: &mut [f32],
+        out: &mut [f32],
+    ) {
         let w = self.w;
         for (v, row) in out.chunks_exact_mut(w).enumerate() {
+            let (lo, hi) = match spans {
+                Some(s) => s.get(v).map_or((0, 0), |&(a, b)| (a.min(w), b.min(w))),
+                None => (0, w),
+            };
+            if lo >= hi {
+                continue;
+            }
+            let row = &mut row[lo..hi];
             #[cfg(target_arch = "x86_64")]
-            let done = x86::span(kernel, self, v, seed, row, pick, dev);
+            let done = x86::span(kernel, self, v, lo, seed, row, pick, dev);
             #[cfg(not(target_arch = "x86_64"))]
             let done = {
                 let _ = kernel;
                 0
             };
-            let mut fr = FrameRng::at(seed, v * w + done);
-            self.scalar_span(v, done, &mut fr, pick, dev, &mut row[done..]);
+            let mut fr = FrameRng::at(seed, v * w + lo + done);
+            self.scalar_span(v, lo + done, &mut fr, pick, dev, &mut row[done..]);
         }
     }
 
-    /// The portable loop over the pixels `u0..w` of row `v` into `out` (`w − u0`, zeroed),
-    /// drawing from `fr` in pixel order.
+    /// The portable loop over the pixels `u0..u0 + out.len()` of row `v` (at most `w`) into
+    /// `out` (zeroed), drawing from `fr` in pixel order.
     fn scalar_span(&self, v: usize, u0: usize, fr: &mut FrameRng, pick: &mut [u32], dev: &mut [f32], out: &mut [f32]) {
         const M: u64 = (1 << NORMAL_BITS) - 1;
         let (w, h, nq) = (self.w, self.h, self.nq);
         let (wi, hi) = (w as i32, h as i32);
         // first the source pixel and the axial deviate of every pixel (independent chains of
         // table loads and arithmetic), then the gathers, quantisation and stores
-        let lat_row = &self.lat[v * w + u0..(v + 1) * w];
+        let lat_row = &self.lat[v * w + u0..(v * w + u0 + out.len()).min((v + 1) * w)];
         for (i, ((kk, g), &s)) in pick.iter_mut().zip(dev.iter_mut()).zip(lat_row).enumerate() {
             let u = u0 + i;
             let r = fr.next_u64();
@@ -824,13 +910,16 @@ mod x86 {
             && is_x86_feature_detected!("avx512vl")
     }
 
-    /// Runs `kernel` over the leading multiple of 8 columns of row `v` of `f` into `out` (the row,
-    /// `w`), the generator seeded with `seed`, `pick` and `dev` scratch of at least `w`; returns how many columns it did (0 for
-    /// [`Kernel::Scalar`], a kernel the CPU lacks, or a frame too large for 32-bit lane indices).
+    /// Runs `kernel` over the leading multiple of 8 of the columns `u0..u0 + out.len()` of row
+    /// `v` of `f` into `out`, the generator seeded with `seed`, `pick` and `dev` scratch of at
+    /// least `w`; returns how many columns it did (0 for [`Kernel::Scalar`], a kernel the CPU
+    /// lacks, or a frame too large for 32-bit lane indices).
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn span(
         kernel: Kernel,
         f: &Frame,
         v: usize,
+        u0: usize,
         seed: u64,
         out: &mut [f32],
         pick: &mut [u32],
@@ -841,7 +930,7 @@ mod x86 {
         let table_ok = f.quant.is_none_or(|q| !q.table.is_empty() && q.table.len() < 1 << 24);
         let fits = n <= i32::MAX as usize
             && v < f.h
-            && out.len() == w
+            && u0.checked_add(out.len()).is_some_and(|e| e <= w)
             && pick.len() >= w
             && dev.len() >= w
             && f.lat.len() == n
@@ -851,13 +940,13 @@ mod x86 {
         if !fits {
             return 0;
         }
-        let done = w / 8 * 8;
-        let first = seed.wrapping_add(((v * w + 1) as u64).wrapping_mul(SPLITMIX_GAMMA));
+        let done = out.len() / 8 * 8;
+        let first = seed.wrapping_add(((v * w + u0 + 1) as u64).wrapping_mul(SPLITMIX_GAMMA));
         match kernel {
             // SAFETY: the CPU has AVX2 (checked at run time)
-            Kernel::Avx2 if has_avx2() => unsafe { span_avx2(f, v, first, &mut out[..done], pick, dev) },
+            Kernel::Avx2 if has_avx2() => unsafe { span_avx2(f, v, u0, first, &mut out[..done], pick, dev) },
             // SAFETY: the CPU has AVX2, AVX-512F, AVX-512DQ and AVX-512VL (checked at run time)
-            Kernel::Avx512 if has_avx512() => unsafe { span_avx512(f, v, first, &mut out[..done], pick, dev) },
+            Kernel::Avx512 if has_avx512() => unsafe { span_avx512(f, v, u0, first, &mut out[..done], pick, dev) },
             _ => return 0,
         }
         done
@@ -996,13 +1085,14 @@ mod x86 {
     /// `$gather`, under the CPU features `$features`.
     macro_rules! vector_span {
         ($name:ident, $features:literal, $stream:ident, $gather:ident) => {
-            /// Pixels `0..out.len()` of row `v` (`out.len()` a multiple of 8, at most `w`), the first
-            /// with generator state `first`; [`span`] has checked the sizes the loads rely on.
+            /// Pixels `u0..u0 + out.len()` of row `v` (`out.len()` a multiple of 8, `u0 + out.len()`
+            /// at most `w`), the first with generator state `first`; [`span`] has checked the
+            /// sizes the loads rely on.
             #[target_feature(enable = $features)]
-            fn $name(f: &Frame, v: usize, first: u64, out: &mut [f32], pick: &mut [u32], dev: &mut [f32]) {
+            fn $name(f: &Frame, v: usize, u0: usize, first: u64, out: &mut [f32], pick: &mut [u32], dev: &mut [f32]) {
                 const M: i32 = (1 << NORMAL_BITS) - 1;
                 let w = f.w;
-                assert!(v < f.h && out.len() <= w && f.lat.len() == w * f.h && f.src.len() == w * f.h);
+                assert!(v < f.h && u0 + out.len() <= w && f.lat.len() == w * f.h && f.src.len() == w * f.h);
                 assert!(f.nq.len() == 1 << NORMAL_BITS && w * f.h <= i32::MAX as usize);
                 let mask = _mm256_set1_epi32(M);
                 let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
@@ -1024,13 +1114,13 @@ mod x86 {
                 // quantisation and stores: two short chains of dependent loads and arithmetic
                 // that the core overlaps over more pixels than one long one
                 for (c, (kc, gc)) in pick.chunks_exact_mut(8).zip(dev.chunks_exact_mut(8)).enumerate() {
-                    let u = 8 * c;
+                    let u = u0 + 8 * c;
                     let i0 = v * w + u;
                     let (lo, hi) = st.next8();
                     let k0 = _mm256_add_epi32(_mm256_set1_epi32(i0 as i32), iota);
                     // 1. lateral: the deviates of bits 0..12 and 12..24 scaled by σL
                     let kk = if f.lateral {
-                        // SAFETY: i0 + 8 ≤ v·w + w ≤ lat.len()
+                        // SAFETY: i0 + 8 ≤ v·w + u0 + out.len() ≤ v·w + w ≤ lat.len()
                         let s = unsafe { _mm256_loadu_ps(f.lat.as_ptr().add(i0)) };
                         // SAFETY: the indices are masked to 0..2^NORMAL_BITS = nq.len()
                         let (n0, n1) = unsafe {
@@ -1287,8 +1377,8 @@ mod tests {
         let d = busy_scene();
         let reference = n.angles(&d);
         let mut buf = NoiseBuffers::default();
-        buf.take_frame(&n, &d, true);
-        n.surface_terms(d.width, d.height, &buf.pad, &mut buf.lat, &mut buf.src, &buf.dirty);
+        buf.take_frame(&n, &d, None, true);
+        n.surface_terms(d.width, d.height, &buf.pad, &mut buf.lat, &mut buf.src, &buf.dirty, &buf.cols);
         let (lat, src) = (&buf.lat, &buf.src);
         let scale = k.fx / KINECT_DEPTH_FOCAL_640;
         let max_inc = 80f64.to_radians();
@@ -1503,8 +1593,28 @@ mod tests {
         e
     }
 
+    /// Spans for a `w`×`h` frame: empty rows, whole rows, spans that run past the row's end or
+    /// start past it, and spans of every length and start (so every remainder mod 8).
+    fn odd_spans(w: usize, h: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<(usize, usize)> {
+        (0..h.saturating_sub(rng.random_range(0..3)))
+            .map(|_| match rng.random_range(0..8) {
+                0 => (0, 0),
+                1 => (0, w),
+                2 => (rng.random_range(0..=w), w + rng.random_range(1..5)),
+                3 => (w + 1, w + 3),
+                4 => (5.min(w), 2.min(w)),
+                _ => {
+                    let a = rng.random_range(0..=w);
+                    (a, rng.random_range(a..=w))
+                }
+            })
+            .collect()
+    }
+
     /// Runs `frames` through the reference and through every kernel (each with buffers kept
-    /// across the frames, as a camera stream does) and asserts equal bits, pixel for pixel.
+    /// across the frames, as a camera stream does) and asserts equal bits, pixel for pixel; then
+    /// each kernel on a part of the frame ([`KinectNoise::apply_within`], with buffers that
+    /// served the whole frame before): the same bits there, 0 everywhere else.
     fn assert_kernels_match(n: &KinectNoise, frames: &[DepthImage], seed: u64, what: &str) {
         let mut want = Vec::new();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -1516,7 +1626,7 @@ mod tests {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let mut buf = NoiseBuffers::default();
             for (f, (d, want)) in frames.iter().zip(&want).enumerate() {
-                let got = n.apply_on(d, &mut rng, &mut buf, kernel);
+                let got = n.apply_on(d, &mut rng, &mut buf, None, kernel);
                 assert_eq!((got.width, got.height), (want.width, want.height));
                 let bad: Vec<_> =
                     (0..want.data.len()).filter(|&i| got.data[i].to_bits() != want.data[i].to_bits()).collect();
@@ -1527,6 +1637,24 @@ mod tests {
                     bad.first(),
                     got.data[bad[0]],
                     want.data[bad[0]]
+                );
+            }
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut pick = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5ba5);
+            let (w, h) = frames.first().map_or((0, 0), |d| (d.width, d.height));
+            let spans = odd_spans(w, h, &mut pick);
+            let inside = |i: usize| spans.get(i / w.max(1)).is_some_and(|&(a, b)| (a..b).contains(&(i % w.max(1))));
+            for (f, (d, want)) in frames.iter().zip(&want).enumerate() {
+                let got = n.apply_on(d, &mut rng, &mut buf, Some(&spans), kernel);
+                assert_eq!((got.width, got.height), (want.width, want.height));
+                let bad: Vec<_> = (0..want.data.len())
+                    .filter(|&i| got.data[i].to_bits() != if inside(i) { want.data[i].to_bits() } else { 0 })
+                    .collect();
+                assert!(
+                    bad.is_empty(),
+                    "{what}, within spans, seed {seed}, frame {f}, {kernel:?}: {} pixels differ, first {:?}",
+                    bad.len(),
+                    bad.first()
                 );
             }
         }
@@ -1653,7 +1781,7 @@ mod tests {
                 };
                 let run = |kernel: Kernel, seed: u64| {
                     let mut out = vec![0f32; w * h];
-                    frame.noise(kernel, seed, &mut vec![0; w], &mut vec![0.0; w], &mut out);
+                    frame.noise(kernel, seed, None, &mut vec![0; w], &mut vec![0.0; w], &mut out);
                     out
                 };
                 for seed in [3, 1 << 63, i as u64 * 0x1234_5678_9ABC] {
@@ -1676,25 +1804,25 @@ mod tests {
             let n = KinectNoise::new(KinectNoiseParams::default(), Intrinsics::centred(w, h, 287.9));
             let d = if w == 320 { busy_scene() } else { synthetic(w, h, &mut rng) };
             let mut buf = NoiseBuffers::default();
-            buf.take_frame(&n, &d, true);
+            buf.take_frame(&n, &d, None, true);
             let terms = |kernel: Kernel| {
                 let (mut lat, mut src) = (vec![0f32; w * h], vec![[0f32; 2]; w * h]);
-                let (pad, rows) = (&buf.pad, &buf.dirty);
+                let (pad, rows, cols) = (&buf.pad, &buf.dirty, &buf.cols);
                 match kernel {
                     Kernel::Scalar => {
-                        n.surface_terms_portable(w, h, pad, &mut lat, &mut src, rows);
+                        n.surface_terms_portable(w, h, pad, &mut lat, &mut src, rows, cols);
                         n.shadow_into_portable(&d, rows, &mut src);
                     }
                     // SAFETY: kernels() lists only the kernels the CPU has
                     #[cfg(target_arch = "x86_64")]
                     Kernel::Avx2 => unsafe {
-                        n.surface_terms_avx2(w, h, pad, &mut lat, &mut src, rows);
+                        n.surface_terms_avx2(w, h, pad, &mut lat, &mut src, rows, cols);
                         n.shadow_into_avx2(&d, rows, &mut src);
                     },
                     // SAFETY: as above
                     #[cfg(target_arch = "x86_64")]
                     Kernel::Avx512 => unsafe {
-                        n.surface_terms_avx512(w, h, pad, &mut lat, &mut src, rows);
+                        n.surface_terms_avx512(w, h, pad, &mut lat, &mut src, rows, cols);
                         n.shadow_into_avx2(&d, rows, &mut src);
                     },
                     #[cfg(not(target_arch = "x86_64"))]

@@ -499,6 +499,14 @@ impl Detector {
         &self.params
     }
 
+    /// The pixels [`Detector::process`] reads: per row `v`, the columns `lo..hi` of
+    /// `read_region()[v]` (the search region grown by one pixel). Every other pixel of a frame
+    /// is read as invalid, so a frame that holds depth only there (a camera model that computes
+    /// only those pixels) gives the same detections as the whole frame.
+    pub fn read_region(&self) -> &[(usize, usize)] {
+        &self.geom.read_spans
+    }
+
     /// The table plane estimated from the background.
     pub fn table(&self) -> &TablePlane {
         &self.table

@@ -73,6 +73,10 @@ pub struct PixelGeometry {
     pub roi: Vec<bool>,
     /// Per row, the range of 64-pixel words holding search-region pixels.
     pub row_words: Vec<(usize, usize)>,
+    /// Per row, the columns `lo..hi` of the frame the detector reads: the search region grown
+    /// by one pixel (eq. 5 compares a pixel with its 3×3 neighbourhood), as one span per row.
+    /// Every other pixel is read as invalid, whatever the frame holds there.
+    pub read_spans: Vec<(usize, usize)>,
     calib: CameraCalibration,
     table: TablePlane,
 }
@@ -117,6 +121,7 @@ impl PixelGeometry {
             table_mask: filled,
             roi: Vec::new(),
             row_words: Vec::new(),
+            read_spans: Vec::new(),
             calib: *calib,
             table: *table,
         };
@@ -157,9 +162,28 @@ impl PixelGeometry {
                 }
             })
             .collect();
+        geom.read_spans = (0..h)
+            .map(|v| {
+                let rows = &roi[v.saturating_sub(1) * w..((v + 2).min(h)) * w];
+                let cols = |c: &[bool]| c.iter().position(|x| *x).map(|a| (a, c.iter().rposition(|x| *x).unwrap_or(a)));
+                rows.chunks_exact(w)
+                    .filter_map(cols)
+                    .fold(None, |acc: Option<(usize, usize)>, (a, b)| {
+                        Some(acc.map_or((a, b), |(lo, hi)| (lo.min(a), hi.max(b))))
+                    })
+                    .map_or((0, 0), |(a, b)| (a.saturating_sub(1), (b + 2).min(w)))
+            })
+            .collect();
         geom.limit = limit;
         geom.roi = roi;
         geom
+    }
+
+    /// True when pixel `k` lies in [`Self::read_spans`].
+    #[inline]
+    pub fn readable(&self, k: usize) -> bool {
+        let (u, v) = (k % self.width.max(1), k / self.width.max(1));
+        self.read_spans.get(v).is_some_and(|&(lo, hi)| u >= lo && u < hi)
     }
 
     /// True when the table-plane point at in-plane coordinates `q` is on the table (the pixel
@@ -364,14 +388,20 @@ impl Segmenter {
         }
         self.ign.iter_mut().for_each(|x| *x = 0);
         if let Some(m) = ignore {
+            // only the words the components' neighbours can fall in: the read spans'
             for v in 0..h {
-                for j in 0..words {
+                let (lo, hi) = geom.read_spans.get(v).copied().unwrap_or((0, 0));
+                if lo >= hi {
+                    continue;
+                }
+                for j in lo / 64..hi.div_ceil(64).min(words) {
                     let lo = j * 64;
                     let hi = (lo + 64).min(w);
-                    let mut bits = 0u64;
-                    for (b, on) in m.data[v * w + lo..v * w + hi].iter().enumerate() {
-                        bits |= (*on as u64) << b;
-                    }
+                    let on = &m.data[v * w + lo..v * w + hi];
+                    let bits = match <&[bool; 64]>::try_from(on) {
+                        Ok(full) => pack_bytes(&full.map(u8::from)),
+                        Err(_) => on.iter().enumerate().fold(0u64, |acc, (b, x)| acc | (u64::from(*x) << b)),
+                    };
                     self.ign[v * words + j] = bits;
                     self.fg[v * words + j] &= !bits;
                 }

@@ -170,9 +170,10 @@ pub fn fit_component(
     let v1 = (blob.bbox.v_max + 2).min(h - 1);
     let (gw, gh) = (u1 - u0 + 1, v1 - v0 + 1);
     let gk = |i: usize| (v0 + i / gw) * w + u0 + i % gw;
+    // a pixel the detector does not read (outside its read spans) counts as invalid
     let height_at = |k: usize| {
         let z = frame.data[k];
-        (z.is_finite() && z > 0.0).then(|| geom.height(k, z as f64))
+        (geom.readable(k) && z.is_finite() && z > 0.0).then(|| geom.height(k, z as f64))
     };
     // heights on the grid (NaN = invalid or ignored); under noise, a 3×3 median (edges stay in
     // place, isolated flips and a pixel of lateral jitter vanish)

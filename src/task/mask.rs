@@ -28,20 +28,38 @@ pub struct ProjectorShadow {
 }
 
 impl ProjectorShadow {
-    /// Where the projector's ray through `p` (camera frame) meets the plane (camera frame), or
-    /// `None` when it meets it behind `p` or not at all. `o` is the projector in the base frame.
-    fn cast(&self, o: &Vec3, p: &Vec3, base_from_cam: &Pose, cam_from_base: &Pose) -> Option<Vec3> {
-        let pb = (base_from_cam * nalgebra::Point3::from(*p)).coords;
-        let d = pb - o;
-        let den = self.plane_normal.dot(&d);
+    /// The shadow in the depth camera's optical frame: the projector `o` and the plane
+    /// `n·p = d`, for [`CameraShadow::cast`].
+    fn in_camera(&self, cam_from_base: &Pose) -> CameraShadow {
+        let n = cam_from_base.rotation * self.plane_normal;
+        // a base-frame point p0 on the plane, moved to the camera: n_c·(R p0 + t) = offset + n_c·t
+        let d = self.plane_offset + n.dot(&cam_from_base.translation.vector);
+        CameraShadow { o: self.projector_cam, n, d }
+    }
+}
+
+/// A [`ProjectorShadow`] in the camera's optical frame.
+struct CameraShadow {
+    o: Vec3,
+    n: Vec3,
+    d: f64,
+}
+
+impl CameraShadow {
+    /// Where the projector's ray through `p` meets the plane (camera frame, as `p`), or `None`
+    /// when it meets it behind `p` or not at all.
+    #[inline]
+    fn cast(&self, p: &Vec3) -> Option<Vec3> {
+        let dir = p - self.o;
+        let den = self.n.dot(&dir);
         if den.abs() < 1e-12 {
             return None;
         }
-        let s = (self.plane_offset - self.plane_normal.dot(o)) / den;
+        let s = (self.d - self.n.dot(&self.o)) / den;
         if !(s >= 1.0) || !s.is_finite() {
             return None;
         }
-        Some((cam_from_base * nalgebra::Point3::from(o + d * s)).coords)
+        Some(self.o + dir * s)
     }
 }
 
@@ -64,9 +82,12 @@ fn rings() -> &'static [Vec<(f64, f64)>; 2] {
     RINGS.get_or_init(|| [unit_ring(20), unit_ring(16)])
 }
 
+/// Points sampling `shape`'s surface (corners of a box, rings of the round shapes) at `pose`.
 fn shape_points(shape: &LinkShape, pose: &Pose, out: &mut Vec<Vec3>) {
+    // one rotation matrix per shape: cheaper per point than the quaternion
     let t = pose * shape.origin;
-    let push = |p: Vec3, out: &mut Vec<Vec3>| out.push((t * nalgebra::Point3::from(p)).coords);
+    let (rot, tr) = (t.rotation.to_rotation_matrix().into_inner(), t.translation.vector);
+    let push = |p: Vec3, out: &mut Vec<Vec3>| out.push(rot * p + tr);
     let [ring20, ring16] = rings();
     let ring = |r: f64, z: f64, unit: &[(f64, f64)], out: &mut Vec<Vec3>| {
         for &(c, s) in unit {
@@ -207,14 +228,44 @@ fn convex_hull_all(mut p: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     lower
 }
 
-fn fill_convex(mask: &mut Mask, hull: &[(f64, f64)], dilate: f64) {
+/// True when the box around `p` grown by twice `dilate` (more than [`fill_convex`] grows a
+/// hull) meets a pixel of `spans` (per row, columns `lo..hi`).
+fn near_spans(p: &[(f64, f64)], dilate: f64, spans: &[(usize, usize)]) -> bool {
+    let (mut u0, mut u1, mut v0, mut v1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for &(u, v) in p {
+        (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
+    }
+    let g = 2.0 * dilate + 2.0;
+    if !(u0 <= u1 && v0 <= v1) {
+        return false;
+    }
+    let (u0, u1, v0, v1) = (u0 - g, u1 + g, v0 - g, v1 + g);
+    spans
+        .iter()
+        .enumerate()
+        .any(|(v, &(lo, hi))| lo < hi && (v as f64) >= v0 && (v as f64) <= v1 && (hi as f64) > u0 && (lo as f64) <= u1)
+}
+
+/// Fills the hull grown by `dilate` (1.5·`dilate` along each vertex's direction from the
+/// centroid); with `within`, only the columns `within[v].0..within[v].1` of each row `v`.
+fn fill_convex(mask: &mut Mask, hull: &[(f64, f64)], dilate: f64, within: Option<&[(usize, usize)]>) {
+    let clip = |y: usize, x0: usize, x1: usize| -> Option<(usize, usize)> {
+        match within {
+            None => (x0 <= x1).then_some((x0, x1)),
+            Some(s) => {
+                let (lo, hi) = s.get(y).copied().unwrap_or((0, 0));
+                let (a, b) = (x0.max(lo), x1.min(hi.saturating_sub(1)));
+                (lo < hi && a <= b).then_some((a, b))
+            }
+        }
+    };
     if hull.len() < 3 {
         for &(u, v) in hull {
             let (u0, v0) = ((u - dilate).floor().max(0.0) as usize, (v - dilate).floor().max(0.0) as usize);
             let (u1, v1) = ((u + dilate).ceil() as usize, (v + dilate).ceil() as usize);
             for y in v0..=v1.min(mask.height.saturating_sub(1)) {
-                for x in u0..=u1.min(mask.width.saturating_sub(1)) {
-                    mask.data[y * mask.width + x] = true;
+                if let Some((a, b)) = clip(y, u0, u1.min(mask.width.saturating_sub(1))) {
+                    mask.data[y * mask.width + a..=y * mask.width + b].fill(true);
                 }
             }
         }
@@ -270,8 +321,10 @@ fn fill_convex(mask: &mut Mask, hull: &[(f64, f64)], dilate: f64) {
             continue;
         }
         let x1 = (x1 as usize).min(mask.width.saturating_sub(1));
-        if x0 <= x1 {
-            mask.data[y * mask.width + x0..=y * mask.width + x1].fill(true);
+        if x0 <= x1
+            && let Some((a, b)) = clip(y, x0, x1)
+        {
+            mask.data[y * mask.width + a..=y * mask.width + b].fill(true);
         }
     }
 }
@@ -279,6 +332,12 @@ fn fill_convex(mask: &mut Mask, hull: &[(f64, f64)], dilate: f64) {
 /// Mask of the robot (every link shape of the URDF tree at `q`, `hand`) plus `extra` shapes
 /// (e.g. the carried object, posed in the base frame), dilated by `dilate_px` pixels; with
 /// `shadow`, each shape's hull also takes in the shadow it casts on the table.
+///
+/// With `within` (per row `v`, the columns `within[v].0..within[v].1`: the pixels its reader
+/// looks at, [`crate::perception::Detector::read_region`]), only those pixels are computed and
+/// the rest of the mask is left clear; a shape whose points fall nowhere near them is not
+/// hulled at all.
+#[allow(clippy::too_many_arguments)]
 pub fn robot_mask(
     arm: &ArmModel,
     q: &JointVector,
@@ -287,12 +346,13 @@ pub fn robot_mask(
     extra: &[(LinkShape, Pose)],
     dilate_px: f64,
     shadow: Option<&ProjectorShadow>,
+    within: Option<&[(usize, usize)]>,
 ) -> Mask {
     let k = &calib.intrinsics;
     let mut mask = Mask::new(k.width, k.height);
     let poses = arm.link_poses(q, hand);
     let cam_from_base = calib.base_from_camera.inverse();
-    let projector = shadow.map(|s| (calib.base_from_camera * nalgebra::Point3::from(s.projector_cam)).coords);
+    let shadow = shadow.map(|s| s.in_camera(&cam_from_base));
     let mut pts = Vec::with_capacity(256);
     let mut proj: Vec<(f64, f64)> = Vec::with_capacity(512);
     let mut hull: Vec<(f64, f64)> = Vec::with_capacity(64);
@@ -304,15 +364,16 @@ pub fn robot_mask(
         }
         proj.clear();
         proj.extend(pts.iter().filter_map(|p| k.project(p)));
-        if let (Some(s), Some(o)) = (shadow, projector.as_ref()) {
-            proj.extend(
-                pts.iter()
-                    .filter_map(|p| s.cast(o, p, &calib.base_from_camera, &cam_from_base))
-                    .filter_map(|p| k.project(&p)),
-            );
+        if let Some(s) = &shadow {
+            proj.extend(pts.iter().filter_map(|p| s.cast(p)).filter_map(|p| k.project(&p)));
+        }
+        if let Some(spans) = within
+            && !near_spans(&proj, dilate_px, spans)
+        {
+            return;
         }
         convex_hull_into(&mut proj, &mut hull);
-        fill_convex(mask, &hull, dilate_px);
+        fill_convex(mask, &hull, dilate_px, within);
     };
     for (t, link) in arm.tree.iter().enumerate() {
         for s in &link.shapes {
@@ -330,6 +391,44 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_mask_within_spans_is_the_whole_mask_there_and_clear_elsewhere() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let arm = ArmModel::from_urdf_file(root.join("models/powercube_lwa3_bh8.urdf")).expect("urdf");
+        let calib = CameraCalibration::load(&root.join("scenes/kinect_calibration.toml")).expect("calibration");
+        let shadow =
+            ProjectorShadow { projector_cam: Vec3::new(0.075, 0.0, 0.0), plane_normal: Vec3::z(), plane_offset: 0.53 };
+        let (w, h) = (calib.intrinsics.width, calib.intrinsics.height);
+        // spans of every kind: empty rows, whole rows, a band, single pixels, past the row end
+        let spans: Vec<(usize, usize)> = (0..h - 3)
+            .map(|v| match v % 5 {
+                0 => (0, 0),
+                1 => (0, w),
+                2 => (w / 3, 2 * w / 3),
+                3 => (v % w, v % w + 1),
+                _ => (w / 2, w + 7),
+            })
+            .collect();
+        let inside = |u: usize, v: usize| spans.get(v).is_some_and(|&(a, b)| u >= a && u < b);
+        for q in [[0.0, -0.3, 0.0, -0.9, 0.0, -0.6, 0.0], [0.8, 0.4, 0.3, -1.2, 0.5, 0.7, -0.4], [0.0; 7]] {
+            let q = JointVector::from_column_slice(&q);
+            for sh in [None, Some(&shadow)] {
+                let whole = robot_mask(&arm, &q, &HandConfig::open(), &calib, &[], 4.0, sh, None);
+                let part = robot_mask(&arm, &q, &HandConfig::open(), &calib, &[], 4.0, sh, Some(&spans));
+                assert!(whole.data.iter().filter(|x| **x).count() > 100, "the arm is in view");
+                for v in 0..h {
+                    for u in 0..w {
+                        let want = inside(u, v) && whole.get(u, v);
+                        assert_eq!(part.get(u, v), want, "q {q:?}, shadow {}, pixel ({u}, {v})", sh.is_some());
+                    }
+                }
+            }
+        }
+        // nothing to read: nothing computed
+        let none = robot_mask(&arm, &JointVector::zeros(), &HandConfig::open(), &calib, &[], 4.0, None, Some(&[]));
+        assert!(none.data.iter().all(|x| !x));
+    }
+
+    #[test]
     fn the_shadow_of_the_hand_over_the_table_is_masked_to_its_left() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let arm = ArmModel::from_urdf_file(root.join("models/powercube_lwa3_bh8.urdf")).expect("urdf");
@@ -338,8 +437,8 @@ mod tests {
         let hand = HandConfig::open();
         let shadow =
             ProjectorShadow { projector_cam: Vec3::new(0.075, 0.0, 0.0), plane_normal: Vec3::z(), plane_offset: 0.53 };
-        let plain = robot_mask(&arm, &q, &hand, &calib, &[], 0.0, None);
-        let with = robot_mask(&arm, &q, &hand, &calib, &[], 0.0, Some(&shadow));
+        let plain = robot_mask(&arm, &q, &hand, &calib, &[], 0.0, None, None);
+        let with = robot_mask(&arm, &q, &hand, &calib, &[], 0.0, Some(&shadow), None);
         assert!(plain.data.iter().zip(&with.data).all(|(a, b)| !a || *b), "the shadow only adds");
         let w = plain.width;
         let mut added = 0;
@@ -355,7 +454,7 @@ mod tests {
         assert!(added > 0, "the hand above the table casts a shadow");
         // a projector at the camera itself casts no shadow beyond the robot
         let none = ProjectorShadow { projector_cam: Vec3::zeros(), ..shadow };
-        let same = robot_mask(&arm, &q, &hand, &calib, &[], 0.0, Some(&none));
+        let same = robot_mask(&arm, &q, &hand, &calib, &[], 0.0, Some(&none), None);
         let extra = same.data.iter().zip(&plain.data).filter(|(a, b)| **a && !**b).count();
         assert!(extra * 50 < plain.data.iter().filter(|x| **x).count(), "{extra} px beyond the robot");
     }
@@ -390,7 +489,7 @@ mod tests {
         let mut m = Mask::new(20, 20);
         let hull = convex_hull(vec![(5.0, 5.0), (10.0, 5.0), (10.0, 10.0), (5.0, 10.0), (7.0, 7.0)]);
         assert_eq!(hull.len(), 4);
-        fill_convex(&mut m, &hull, 0.0);
+        fill_convex(&mut m, &hull, 0.0, None);
         assert!(m.data[7 * 20 + 7] && m.data[5 * 20 + 5] && !m.data[12 * 20 + 12] && !m.data[7 * 20 + 3]);
     }
 }

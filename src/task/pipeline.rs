@@ -102,9 +102,11 @@ impl Perception {
 
     fn read(&mut self, clean: &DepthImage, prof: &mut crate::task::StageProfile) -> DepthImage {
         let t0 = std::time::Instant::now();
-        let out = match &self.noise {
-            Some(n) => n.apply_with(clean, &mut self.rng, &mut self.noise_buffers),
-            None => clean.clone(),
+        // once the detector exists, only the pixels it reads are made noisy
+        let out = match (&self.noise, &self.detector) {
+            (Some(n), Some(d)) => n.apply_within(clean, &mut self.rng, &mut self.noise_buffers, d.read_region()),
+            (Some(n), None) => n.apply_with(clean, &mut self.rng, &mut self.noise_buffers),
+            (None, _) => clean.clone(),
         };
         prof.noise_s += t0.elapsed().as_secs_f64();
         out
@@ -172,6 +174,12 @@ impl Perception {
             plane_normal: t.normal,
             plane_offset: t.offset,
         })
+    }
+
+    /// The pixels the detector reads ([`crate::perception::Detector::read_region`]); `None`
+    /// before the background is learnt.
+    pub fn read_region(&self) -> Option<&[(usize, usize)]> {
+        self.detector.as_ref().map(|d| d.read_region())
     }
 
     /// True when the last frame held a foreground component of object size that is still

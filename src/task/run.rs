@@ -221,7 +221,8 @@ pub fn run(scn: &Scenario, opts: &RunOptions, observer: &mut dyn Observer) -> Re
                 let extra: Vec<(LinkShape, Pose)> =
                     carried.as_ref().and_then(|c| motion.carried_shape(&q_cam, c)).into_iter().collect();
                 let shadow = perception.projector_shadow();
-                let mask = robot_mask(&arm, &sim.arm_q(), &hc, &perception.calib, &extra, 4.0, shadow.as_ref());
+                let region = perception.read_region();
+                let mask = robot_mask(&arm, &sim.arm_q(), &hc, &perception.calib, &extra, 4.0, shadow.as_ref(), region);
                 let noise_before = prof.noise_s;
                 let fresh = perception.observe(&frame, t, &mask, &mut prof);
                 prof.detect_s += t1.elapsed().as_secs_f64() - (prof.noise_s - noise_before);

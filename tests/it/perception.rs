@@ -168,3 +168,50 @@ fn a_hand_setting_an_object_down_gives_no_target_until_it_has_left_and_the_objec
     let ft = first_target.expect("the jar becomes a target once the hand has left");
     assert!(ft <= t_left + 2.0 + 0.5, "first target only at {ft:.2} s");
 }
+
+/// The detector reads only its read region: Kinect noise computed there alone (the rest of the
+/// frame invalid, as the pipeline makes it) gives the detections of the whole noisy frame, frame
+/// for frame, while objects stand, are moved, and stand near the table's edges.
+#[test]
+fn noise_computed_only_where_the_detector_reads_gives_the_same_detections() {
+    use kinect_grasp::camera::NoiseBuffers;
+    let mut sim = sim();
+    let n = kinect();
+    let mut rng = rng(14);
+    let whole_det = detector(&mut sim, Some(&n), &mut rng);
+    let mut part_det =
+        Detector::new(*whole_det.params(), *whole_det.calibration(), whole_det.background().clone()).expect("detector");
+    let mut whole_det = whole_det;
+    let region = part_det.read_region().to_vec();
+    let w = region.len();
+    let read: usize = region.iter().map(|&(a, b)| b.saturating_sub(a)).sum();
+    assert!(read > 0 && read < 320 * w / 2, "{read} pixels read of {}", 320 * w);
+    let can = sim.object_index("chips_can").expect("chips_can");
+    let bx = sim.object_index("cookie_box").expect("cookie_box");
+    let jar = sim.object_index("canned_jar").expect("canned_jar");
+    let (mut a, mut b) = (rng.clone(), rng);
+    let (mut ba, mut bb) = (NoiseBuffers::default(), NoiseBuffers::default());
+    let mut targets = 0;
+    let placements = [
+        [(-0.70, -0.25, 0.0), (-0.52, 0.02, 0.9), (-0.45, -0.10, 0.0)],
+        [(-0.95, -0.40, 0.0), (-0.40, 0.30, 0.3), (-0.80, 0.15, 0.0)],
+        [(-0.30, -0.35, 0.0), (-0.90, 0.35, 1.3), (-0.60, -0.45, 0.0)],
+    ];
+    for (i, p) in placements.iter().enumerate() {
+        sim.set_object_pose(can, &standing(p[0].0, p[0].1, 0.115, p[0].2));
+        sim.set_object_pose(bx, &standing(p[1].0, p[1].1, 0.10, p[1].2));
+        sim.set_object_pose(jar, &standing(p[2].0, p[2].1, 0.055, p[2].2));
+        sim.step(50).expect("step");
+        let clean = sim.render_depth().expect("render");
+        for f in 0..75 {
+            let t = i as f64 * 2.5 + f as f64 / 30.0;
+            let whole = n.apply_with(&clean, &mut a, &mut ba);
+            let part = n.apply_within(&clean, &mut b, &mut bb, &region);
+            let dw = whole_det.process(&whole, t, None).expect("frame");
+            let dp = part_det.process(&part, t, None).expect("frame");
+            assert_eq!(dw, dp, "placement {i}, frame {f}");
+            targets += dw.targets.len();
+        }
+    }
+    assert!(targets > 0, "the objects were found");
+}

@@ -56,6 +56,7 @@ fn robot_mask_covers_every_robot_pixel() {
         &[],
         2.0,
         None,
+        None,
     );
     let (mut robot, mut covered, mut world, mut over) = (0, 0, 0, 0);
     for v in 0..240 {
