@@ -115,10 +115,13 @@ pub struct NoiseBuffers {
     src: Vec<[f32; 2]>,
     /// The last clean frame with a one-pixel invalid border, rows of `width + 2`; invalid = 0.
     pad: Vec<f32>,
-    /// Per row: the clean depth differs from the previous frame's.
-    changed: Vec<bool>,
+    /// Per row: the columns `lo..hi` whose clean depth differs from the previous frame's
+    /// (`lo ≥ hi`: none).
+    changed: Vec<(usize, usize)>,
     /// Per row: the surface terms must be recomputed (the row or a neighbour row changed).
     dirty: Vec<bool>,
+    /// Per dirty row: the columns to recompute, within `cols`.
+    ranges: Vec<(usize, usize)>,
     /// The disparity quantiser of `model` (`None`: quantisation off).
     quant: Option<Quantiser>,
     /// Per column of a row: the lateral source pixel, and the axial deviate.
@@ -134,11 +137,27 @@ pub struct NoiseBuffers {
 
 impl NoiseBuffers {
     /// Takes `clean` (`width * height` pixels, both > 0) as the last frame of `model`: on `fresh`
-    /// every row is new and the buffers are sized to it, otherwise only the rows whose bits
-    /// differ from the previous frame are marked changed and copied. Then marks the dirty rows.
+    /// every row is new and the buffers are sized to it, otherwise only the columns whose bits
+    /// differ from the previous frame are marked changed and copied. Then marks the dirty rows
+    /// and the columns of each to recompute:
+    /// - the changed columns of the row and of the rows above and below, widened by one (the
+    ///   normals look one pixel to each side, up and down);
+    /// - with the shadow on, the columns left of a change that it may shadow or unshadow: a
+    ///   pixel `u'` shadows `u < u'` only when `u' − u < fx·b/z'`, so up to `fx·b/z_min + 1` left
+    ///   of the change (z_min: the nearest valid depth among its old and new pixels).
     fn take_frame(&mut self, model: &KinectNoise, clean: &DepthImage, spans: Option<&[(usize, usize)]>, fresh: bool) {
         let (w, h) = (clean.width, clean.height);
         let pw = w + 2;
+        // how far left of a change the shadow reaches, from the change's nearest valid depth
+        let fb = model.intrinsics.fx * model.params.baseline_m;
+        let reach = |z_min: f32| -> usize {
+            if !model.params.shadow || !(fb > 0.0) {
+                return 0;
+            }
+            let r = (fb / z_min as f64).ceil() + 1.0;
+            if r < w as f64 { r as usize } else { w }
+        };
+        let mut shadow_lo = vec![0usize; 0];
         if fresh {
             self.model = Some(*model);
             self.width = w;
@@ -153,34 +172,79 @@ impl NoiseBuffers {
             self.src.clear();
             self.src.resize(w * h, [0.0; 2]);
             self.changed.clear();
-            self.changed.resize(h, true);
+            self.changed.resize(h, (0, w));
+            shadow_lo.resize(h, 0);
             self.quant = model.params.quantise.then(|| Quantiser::new(model));
             self.pick.resize(w, 0);
             self.dev.resize(w, 0.0);
         } else {
             self.changed.clear();
-            for (a, b) in clean.data.chunks_exact(w).zip(self.prev.chunks_exact_mut(w)) {
-                let differ = rows_differ(a, b);
-                if differ {
-                    b.copy_from_slice(a);
+            let cols = &self.cols;
+            // a row no computed row reads (neither it nor a neighbour has columns) is not looked at
+            let read = |v: usize| (v.saturating_sub(1)..(v + 2).min(h)).any(|r| cols[r].0 < cols[r].1);
+            for (v, (a, b)) in clean.data.chunks_exact(w).zip(self.prev.chunks_exact_mut(w)).enumerate() {
+                let range = if read(v) { differing_columns(a, b) } else { None };
+                let (lo, hi) = range.unwrap_or((0, 0));
+                if lo < hi {
+                    let valid = |z: &&f32| z.is_finite() && **z > 0.0;
+                    let z_min = a[lo..hi].iter().chain(&b[lo..hi]).filter(valid).fold(f32::INFINITY, |m, &z| m.min(z));
+                    shadow_lo.push(lo.saturating_sub(reach(z_min)));
+                    b[lo..hi].copy_from_slice(&a[lo..hi]);
+                } else {
+                    shadow_lo.push(0);
                 }
-                self.changed.push(differ);
+                self.changed.push((lo, hi));
             }
         }
         let (changed, cols) = (&self.changed, &self.cols);
-        self.dirty.clear();
-        self.dirty.extend((0..h).map(|v| {
-            cols[v].0 < cols[v].1 && (changed[v] || (v > 0 && changed[v - 1]) || (v + 1 < h && changed[v + 1]))
+        self.ranges.clear();
+        self.ranges.extend((0..h).map(|v| {
+            let (c0, c1) = cols[v];
+            let mut r = (usize::MAX, 0);
+            for n in v.saturating_sub(1)..(v + 2).min(h) {
+                let (lo, hi) = changed[n];
+                if lo < hi {
+                    let lo = if n == v { shadow_lo[v].min(lo.saturating_sub(1)) } else { lo.saturating_sub(1) };
+                    r = (r.0.min(lo), r.1.max(hi + 1));
+                }
+            }
+            let (lo, hi) = (r.0.max(c0), r.1.min(c1));
+            if lo < hi { (lo, hi) } else { (0, 0) }
         }));
+        self.dirty.clear();
+        self.dirty.extend(self.ranges.iter().map(|&(lo, hi)| lo < hi));
         for (v, row) in clean.data.chunks_exact(w).enumerate() {
-            if changed[v] {
-                let dst = &mut self.pad[(v + 1) * pw + 1..(v + 1) * pw + 1 + w];
-                for (o, &z) in dst.iter_mut().zip(row) {
+            let (lo, hi) = changed[v];
+            if lo < hi {
+                let dst = &mut self.pad[(v + 1) * pw + 1 + lo..(v + 1) * pw + 1 + hi];
+                for (o, &z) in dst.iter_mut().zip(&row[lo..hi]) {
                     *o = if z > 0.0 && z < f32::INFINITY { z } else { 0.0 };
                 }
             }
         }
     }
+}
+
+/// The columns `lo..hi` from the first to the last pixel whose bits differ between two rows of
+/// depth (NaN payloads and the sign of zero included); `None` when none does. Rows of other
+/// lengths differ everywhere. Branch-free per block of pixels, so that it vectorises; rows are
+/// compared every frame.
+fn differing_columns(a: &[f32], b: &[f32]) -> Option<(usize, usize)> {
+    const BLOCK: usize = 32;
+    if a.len() != b.len() {
+        return Some((0, a.len().max(b.len())));
+    }
+    let block = |k: usize| {
+        let r = k * BLOCK..((k + 1) * BLOCK).min(a.len());
+        a[r.clone()].iter().zip(&b[r]).fold(0, |acc, (p, q)| acc | (p.to_bits() ^ q.to_bits())) != 0
+    };
+    let n = a.len().div_ceil(BLOCK);
+    let first = (0..n).find(|&k| block(k))?;
+    let last = (first..n).rev().find(|&k| block(k)).unwrap_or(first);
+    let differs = |i: &usize| a[*i].to_bits() != b[*i].to_bits();
+    let lo = (first * BLOCK..((first + 1) * BLOCK).min(a.len())).find(differs)?;
+    let hi = (last * BLOCK..((last + 1) * BLOCK).min(a.len())).rev().find(differs)? + 1;
+    Some((lo, hi))
 }
 
 /// Per row of a `w`×`h` frame, the columns whose surface terms a frame with output `spans`
@@ -200,15 +264,6 @@ fn surface_columns(w: usize, h: usize, spans: Option<&[(usize, usize)]>) -> Vec<
             if lo < hi { (lo.saturating_sub(r), (hi + r).min(w)) } else { (0, 0) }
         })
         .collect()
-}
-
-/// Whether two rows of depth differ in any bit (NaN payloads and the sign of zero included).
-/// Branch-free per block of pixels, so that it vectorises; rows are compared every frame.
-fn rows_differ(a: &[f32], b: &[f32]) -> bool {
-    const BLOCK: usize = 32;
-    let (ca, cb) = (a.chunks(BLOCK), b.chunks(BLOCK));
-    a.len() != b.len()
-        || ca.zip(cb).any(|(x, y)| x.iter().zip(y).fold(0, |acc, (p, q)| acc | (p.to_bits() ^ q.to_bits())) != 0)
 }
 
 impl KinectNoise {
@@ -357,10 +412,10 @@ impl KinectNoise {
         let fresh =
             buf.prev.len() != w * h || buf.width != w || buf.model != Some(*self) || buf.spans.as_deref() != spans;
         buf.take_frame(self, clean, spans, fresh);
-        let NoiseBuffers { lat, src, pad, dirty, cols, .. } = buf;
-        self.surface_terms(w, h, pad, lat, src, dirty, cols);
+        let NoiseBuffers { lat, src, pad, dirty, ranges, .. } = buf;
+        self.surface_terms(w, h, pad, lat, src, dirty, ranges);
         if p.shadow {
-            self.shadow_into(clean, dirty, src);
+            self.shadow_into(clean, dirty, ranges, src);
         }
         let frame = Frame {
             w,
@@ -522,25 +577,40 @@ impl KinectNoise {
     fn shadow_rows(&self, d: &DepthImage, mut mark: impl FnMut(usize)) {
         let w = d.width;
         for (v, row) in d.data.chunks_exact(w).enumerate() {
-            self.shadow_row(row, |u| mark(v * w + u));
+            self.shadow_row(row, 0, w, |u| mark(v * w + u));
         }
     }
 
-    /// Calls `mark(u)` for every shadowed column `u` of one row of depth.
+    /// Calls `mark(u)` for every shadowed column `u` in `lo..hi` of one row of depth (and
+    /// maybe for others at or right of `hi`).
     ///
+    /// A pixel is shadowed by a pixel to its right whose projector column is smaller. A pixel
+    /// `u'` beyond `hi + fx·b/z_min + 1` (z_min: the nearest valid depth from `hi` on) has a
+    /// projector column above `hi`, which no pixel left of `hi` has, so the scan starts there.
     /// The projector columns of a block of pixels are computed ahead of the scan (divisions
     /// independent of each other, which the compiler vectorises), so that the scan, which
     /// carries the running minimum from pixel to pixel, only compares.
     #[inline(always)]
-    fn shadow_row(&self, row: &[f32], mut mark: impl FnMut(usize)) {
+    fn shadow_row(&self, row: &[f32], lo: usize, hi: usize, mut mark: impl FnMut(usize)) {
         const BLOCK: usize = 64;
         let fb = self.intrinsics.fx * self.params.baseline_m;
+        let (lo, hi) = (lo.min(row.len()), hi.min(row.len()));
+        if lo >= hi {
+            return;
+        }
+        let end = if fb > 0.0 && fb.is_finite() {
+            let z_min = row[hi..].iter().filter(|z| z.is_finite() && **z > 0.0).fold(f32::INFINITY, |m, &z| m.min(z));
+            let reach = (fb / z_min as f64).ceil() + 1.0;
+            if reach < (row.len() - hi) as f64 { hi + reach as usize } else { row.len() }
+        } else {
+            row.len()
+        };
         let mut min_up = f64::INFINITY;
         let (mut ups, mut valid) = ([0f64; BLOCK], [false; BLOCK]);
         // columns as exact i32 → f64 conversions (they vectorise; usize → f64 does not)
         let narrow = row.len() <= i32::MAX as usize;
-        for (b, block) in row.chunks(BLOCK).enumerate().rev() {
-            let start = b * BLOCK;
+        for (b, block) in row[lo..end].chunks(BLOCK).enumerate().rev() {
+            let start = lo + b * BLOCK;
             let (ups, valid) = (&mut ups[..block.len()], &mut valid[..block.len()]);
             for (ok, &z) in valid.iter_mut().zip(block) {
                 *ok = z.is_finite() && z > 0.0;
@@ -567,29 +637,31 @@ impl KinectNoise {
         }
     }
 
-    /// The shadow of the rows `v` with `rows[v]` of `d` into `src` (`[0, 0]`).
-    fn shadow_into(&self, d: &DepthImage, rows: &[bool], src: &mut [[f32; 2]]) {
+    /// The shadow of the rows `v` with `rows[v]` of `d` into `src` (`[0, 0]`), at least in the
+    /// columns `cols[v].0..cols[v].1`.
+    fn shadow_into(&self, d: &DepthImage, rows: &[bool], cols: &[(usize, usize)], src: &mut [[f32; 2]]) {
         #[cfg(target_arch = "x86_64")]
         if x86::has_avx2() {
             // SAFETY: the CPU has AVX2 (checked at run time)
-            return unsafe { self.shadow_into_avx2(d, rows, src) };
+            return unsafe { self.shadow_into_avx2(d, rows, cols, src) };
         }
-        self.shadow_into_portable(d, rows, src)
+        self.shadow_into_portable(d, rows, cols, src)
     }
 
     /// [`Self::shadow_into`] compiled for AVX2 (same operations, so the same marks).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn shadow_into_avx2(&self, d: &DepthImage, rows: &[bool], src: &mut [[f32; 2]]) {
-        self.shadow_into_portable(d, rows, src)
+    fn shadow_into_avx2(&self, d: &DepthImage, rows: &[bool], cols: &[(usize, usize)], src: &mut [[f32; 2]]) {
+        self.shadow_into_portable(d, rows, cols, src)
     }
 
     #[inline(always)]
-    fn shadow_into_portable(&self, d: &DepthImage, rows: &[bool], src: &mut [[f32; 2]]) {
+    fn shadow_into_portable(&self, d: &DepthImage, rows: &[bool], cols: &[(usize, usize)], src: &mut [[f32; 2]]) {
         let w = d.width;
-        for ((row, &dirty), out) in d.data.chunks_exact(w).zip(rows).zip(src.chunks_exact_mut(w)) {
+        for (v, ((row, &dirty), out)) in d.data.chunks_exact(w).zip(rows).zip(src.chunks_exact_mut(w)).enumerate() {
             if dirty {
-                self.shadow_row(row, |u| out[u] = [0.0, 0.0]);
+                let (lo, hi) = cols.get(v).copied().unwrap_or((0, w));
+                self.shadow_row(row, lo, hi, |u| out[u] = [0.0, 0.0]);
             }
         }
     }
@@ -1564,12 +1636,27 @@ mod tests {
     }
 
     /// The next frame of a sequence: unchanged, a few rows touched (new depths, odd depths, or
-    /// only the bits of a NaN or a zero's sign), or a new frame.
+    /// only the bits of a NaN or a zero's sign, to the row's end or in its middle, where a
+    /// nearer depth casts a new shadow to its left), or a new frame.
     fn next_frame(d: &DepthImage, rng: &mut rand_chacha::ChaCha8Rng) -> DepthImage {
         let (w, h) = (d.width, d.height);
         let mut e = d.clone();
-        match rng.random_range(0..6) {
+        match rng.random_range(0..8) {
             0 => {}
+            6 | 7 => {
+                for _ in 0..rng.random_range(1..4) {
+                    let (v, a) = (rng.random_range(0..h), rng.random_range(0..w));
+                    let b = rng.random_range(a..=w.min(a + 12));
+                    let near = rng.random_range(0.45f32..1.2);
+                    for u in a..b {
+                        e.data[v * w + u] = if rng.random_range(0..6) == 0 {
+                            ODD_DEPTHS[rng.random_range(0..ODD_DEPTHS.len())]
+                        } else {
+                            near
+                        };
+                    }
+                }
+            }
             1 => return synthetic(w, h, rng),
             2 => {
                 let (u, v) = (rng.random_range(0..w), rng.random_range(0..h));
@@ -1811,19 +1898,19 @@ mod tests {
                 match kernel {
                     Kernel::Scalar => {
                         n.surface_terms_portable(w, h, pad, &mut lat, &mut src, rows, cols);
-                        n.shadow_into_portable(&d, rows, &mut src);
+                        n.shadow_into_portable(&d, rows, cols, &mut src);
                     }
                     // SAFETY: kernels() lists only the kernels the CPU has
                     #[cfg(target_arch = "x86_64")]
                     Kernel::Avx2 => unsafe {
                         n.surface_terms_avx2(w, h, pad, &mut lat, &mut src, rows, cols);
-                        n.shadow_into_avx2(&d, rows, &mut src);
+                        n.shadow_into_avx2(&d, rows, cols, &mut src);
                     },
                     // SAFETY: as above
                     #[cfg(target_arch = "x86_64")]
                     Kernel::Avx512 => unsafe {
                         n.surface_terms_avx512(w, h, pad, &mut lat, &mut src, rows, cols);
-                        n.shadow_into_avx2(&d, rows, &mut src);
+                        n.shadow_into_avx2(&d, rows, cols, &mut src);
                     },
                     #[cfg(not(target_arch = "x86_64"))]
                     _ => unreachable!(),

@@ -811,8 +811,11 @@ pub(crate) mod tests {
 
     /// A camera like the scene's Kinect: at (-0.40, 0.55, 1.95), looking at the table centre.
     pub(crate) fn oblique_camera() -> CameraCalibration {
-        let eye = Vec3::new(-0.40, 0.55, 1.95);
-        let target = Vec3::new(-0.62, -0.12, TABLE_Z);
+        looking_at(Vec3::new(-0.40, 0.55, 1.95), Vec3::new(-0.62, -0.12, TABLE_Z))
+    }
+
+    /// A Kinect at `eye` looking at `target` (base frame), image right horizontal.
+    fn looking_at(eye: Vec3, target: Vec3) -> CameraCalibration {
         let z = (target - eye).normalize();
         let x = z.cross(&Vec3::z()).normalize(); // image right
         let y = z.cross(&x);
@@ -918,6 +921,43 @@ pub(crate) mod tests {
                 let a = Vec3::new(yaw.cos(), yaw.sin(), 0.0);
                 let n = if a.x > 0.0 || (a.x == 0.0 && a.y > 0.0) { a } else { -a };
                 Vec3::new(x, y, TABLE_Z + h / 2.0) + n * hl
+            }
+        }
+    }
+
+    #[test]
+    fn the_search_region_is_every_ray_over_the_table_and_the_read_spans_hold_it_grown_by_a_pixel() {
+        // the region's definition, sample by sample for every pixel, against the constructor's
+        // (which skips the rays whose samples cannot reach a table pixel)
+        let overhead = looking_at(Vec3::new(-0.60, -0.05, 2.40), Vec3::new(-0.64, -0.10, TABLE_Z));
+        for calib in [oblique_camera(), overhead] {
+            let det = detector_for(&calib);
+            let (g, p) = (&det.geom, det.params);
+            let (w, h) = (g.width, g.height);
+            let steps = ((p.max_top_height_m / 0.02).ceil() as usize).max(1);
+            let mut n = 0;
+            for i in 0..w * h {
+                let want = (0..=steps).any(|j| {
+                    let hh = p.max_top_height_m * j as f64 / steps as f64;
+                    g.on_plane(i, hh).is_some_and(|q| g.on_table(q))
+                });
+                assert_eq!(g.roi[i], want, "pixel ({}, {})", i % w, i / w);
+                n += usize::from(want);
+            }
+            assert!(n > 1000 && n < w * h / 2, "{n} pixels in the search region");
+            for v in 0..h {
+                for u in 0..w {
+                    let near = (v.saturating_sub(1)..=(v + 1).min(h - 1))
+                        .any(|y| (u.saturating_sub(1)..=(u + 1).min(w - 1)).any(|x| g.roi[y * w + x]));
+                    assert!(!near || g.readable(v * w + u), "({u}, {v}) is next to the region but not read");
+                }
+                // and no wider than that: each end of a span is next to a region pixel
+                let (lo, hi) = g.read_spans[v];
+                for u in [lo, hi.saturating_sub(1)].into_iter().filter(|_| lo < hi) {
+                    let near = (v.saturating_sub(1)..=(v + 1).min(h - 1))
+                        .any(|y| (u.saturating_sub(1)..=(u + 1).min(w - 1)).any(|x| g.roi[y * w + x]));
+                    assert!(near, "row {v}: span {lo}..{hi} ends at {u}, away from the region");
+                }
             }
         }
     }

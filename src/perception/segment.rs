@@ -128,8 +128,20 @@ impl PixelGeometry {
         // search region: pixels whose ray passes over the table at some height in
         // [0, max_top_height_m] (sampled every 2 cm), i.e. that can see an object on it
         let steps = ((p.max_top_height_m / 0.02).ceil() as usize).max(1);
+        // the samples of a ray are points of one segment of the plane, so the pixels that see
+        // them lie on the image segment between the first's and the last's: where no table pixel
+        // is within a pixel of that segment's box, none of them can be on the table
+        let table_px = SummedArea::new(&geom.table_mask, w, h);
         let roi: Vec<bool> = (0..w * h)
             .map(|i| {
+                let end = |hh: f64| geom.on_plane(i, hh).and_then(|q| geom.table_pixel(q));
+                if let (Some(a), Some(b)) = (end(0.0), end(p.max_top_height_m)) {
+                    let (u0, u1) = (a.0.min(b.0).floor() - 1.0, a.0.max(b.0).ceil() + 1.0);
+                    let (v0, v1) = (a.1.min(b.1).floor() - 1.0, a.1.max(b.1).ceil() + 1.0);
+                    if !table_px.any(u0, u1, v0, v1) {
+                        return false;
+                    }
+                }
                 (0..=steps).any(|j| {
                     let hh = p.max_top_height_m * j as f64 / steps as f64;
                     geom.on_plane(i, hh).is_some_and(|q| geom.on_table(q))
@@ -189,15 +201,20 @@ impl PixelGeometry {
     /// True when the table-plane point at in-plane coordinates `q` is on the table (the pixel
     /// that sees it in the empty background shows the table).
     pub fn on_table(&self, q: [f64; 2]) -> bool {
-        let pb = self.table.from_2d(&nalgebra::Vector2::new(q[0], q[1]), 0.0);
-        let k = &self.calib.intrinsics;
-        let Some((u, v)) = k.project(&self.calib.to_camera(&pb)) else { return false };
+        let Some((u, v)) = self.table_pixel(q) else { return false };
         let (u, v) = (u.round(), v.round());
         u >= 0.0
             && v >= 0.0
             && (u as usize) < self.width
             && (v as usize) < self.height
             && self.table_mask[v as usize * self.width + u as usize]
+    }
+
+    /// Where the camera sees the table-plane point at in-plane coordinates `q` (pixels, not
+    /// rounded); `None` behind the camera.
+    fn table_pixel(&self, q: [f64; 2]) -> Option<(f64, f64)> {
+        let pb = self.table.from_2d(&nalgebra::Vector2::new(q[0], q[1]), 0.0);
+        self.calib.intrinsics.project(&self.calib.to_camera(&pb))
     }
 
     /// Height above the table of pixel k at planar depth z, m.
@@ -225,6 +242,40 @@ impl PixelGeometry {
     #[inline]
     pub fn point_2d(&self, k: usize, z: f64) -> [f64; 2] {
         [self.cam_2d[0] + z * self.a[k][0], self.cam_2d[1] + z * self.a[k][1]]
+    }
+}
+
+/// Counts of set pixels of a `w`×`h` mask over boxes, in constant time a box.
+struct SummedArea {
+    w: usize,
+    h: usize,
+    /// `(w + 1)·(h + 1)`: entry `(v, u)` counts the pixels above and left of `(u, v)`.
+    sum: Vec<u32>,
+}
+
+impl SummedArea {
+    fn new(m: &[bool], w: usize, h: usize) -> Self {
+        let mut sum = vec![0u32; (w + 1) * (h + 1)];
+        for v in 0..h {
+            let mut row = 0u32;
+            for u in 0..w {
+                row += u32::from(m.get(v * w + u).copied().unwrap_or(false));
+                sum[(v + 1) * (w + 1) + u + 1] = sum[v * (w + 1) + u + 1] + row;
+            }
+        }
+        Self { w, h, sum }
+    }
+
+    /// True when a pixel of the box `u0..=u1` × `v0..=v1` (pixel coordinates, clipped to the
+    /// image; a NaN bound is the image's edge) is set.
+    fn any(&self, u0: f64, u1: f64, v0: f64, v1: f64) -> bool {
+        let clip = |a: f64, b: f64, n: usize| -> Option<(usize, usize)> {
+            let (a, b) = (a.max(0.0), b.min(n as f64 - 1.0));
+            (a <= b).then(|| (a as usize, b as usize + 1))
+        };
+        let (Some((a, b)), Some((c, d))) = (clip(u0, u1, self.w), clip(v0, v1, self.h)) else { return false };
+        let at = |v: usize, u: usize| self.sum[v * (self.w + 1) + u];
+        at(d, b) + at(c, a) > at(c, b) + at(d, a)
     }
 }
 
