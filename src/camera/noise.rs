@@ -118,9 +118,8 @@ pub struct NoiseBuffers {
     /// Per row: the columns `lo..hi` whose clean depth differs from the previous frame's
     /// (`lo ≥ hi`: none).
     changed: Vec<(usize, usize)>,
-    /// Per row: the surface terms must be recomputed (the row or a neighbour row changed).
-    dirty: Vec<bool>,
-    /// Per dirty row: the columns to recompute, within `cols`.
+    /// Per row: the columns whose surface terms must be recomputed, within `cols` (the row or
+    /// a neighbour row changed; `lo ≥ hi`: none).
     ranges: Vec<(usize, usize)>,
     /// The disparity quantiser of `model` (`None`: quantisation off).
     quant: Option<Quantiser>,
@@ -211,8 +210,6 @@ impl NoiseBuffers {
             let (lo, hi) = (r.0.max(c0), r.1.min(c1));
             if lo < hi { (lo, hi) } else { (0, 0) }
         }));
-        self.dirty.clear();
-        self.dirty.extend(self.ranges.iter().map(|&(lo, hi)| lo < hi));
         for (v, row) in clean.data.chunks_exact(w).enumerate() {
             let (lo, hi) = changed[v];
             if lo < hi {
@@ -364,8 +361,10 @@ impl KinectNoise {
     }
 
     /// [`Self::apply`] for a stream of frames: `buf` keeps the per-pixel surface terms (normals,
-    /// σ, validity, shadow) of the previous frame, and only the rows whose clean depth changed,
-    /// or whose neighbour rows changed (the normals look one pixel up and down), are recomputed.
+    /// σ, validity, shadow) of the previous frame, and only where the clean depth changed are
+    /// they recomputed: the changed columns with a pixel around them (the normals look one
+    /// pixel to each side, up and down) and, with the shadow on, as far left as a change's
+    /// shadow can reach.
     /// The output is bit for bit that of [`Self::apply`] with the same `rng`.
     ///
     /// The per-pixel loop runs on the widest vector unit the CPU has (AVX-512 or AVX2 on
@@ -412,10 +411,10 @@ impl KinectNoise {
         let fresh =
             buf.prev.len() != w * h || buf.width != w || buf.model != Some(*self) || buf.spans.as_deref() != spans;
         buf.take_frame(self, clean, spans, fresh);
-        let NoiseBuffers { lat, src, pad, dirty, ranges, .. } = buf;
-        self.surface_terms(w, h, pad, lat, src, dirty, ranges);
+        let NoiseBuffers { lat, src, pad, ranges, .. } = buf;
+        self.surface_terms(w, h, pad, lat, src, ranges);
         if p.shadow {
-            self.shadow_into(clean, dirty, ranges, src);
+            self.shadow_into(clean, ranges, src);
         }
         let frame = Frame {
             w,
@@ -438,7 +437,7 @@ impl KinectNoise {
     /// that pixel) into `lat`, and `[z, σz]` of the pixel as a lateral source into `src` (`[0, 0]`
     /// where the depth is invalid or the incidence exceeds the limit; the shadow is applied
     /// separately). The same normals as [`Self::angles`], computed with cosines in f32. Only the
-    /// rows `v` with `rows[v]` are written, and of those the columns `cols[v].0..cols[v].1`.
+    /// columns `cols[v].0..cols[v].1` of each row `v` are written (rows past `cols`' end: none).
     ///
     /// The loop is plain Rust the compiler vectorises; on x86-64 with AVX2 it runs a copy
     /// compiled for 256-bit vectors (the same IEEE operations in the same order, so the same
@@ -451,20 +450,19 @@ impl KinectNoise {
         pad: &[f32],
         lat: &mut [f32],
         src: &mut [[f32; 2]],
-        rows: &[bool],
         cols: &[(usize, usize)],
     ) {
         #[cfg(target_arch = "x86_64")]
         if x86::has_avx512() {
             // SAFETY: the CPU has AVX2, AVX-512F, AVX-512DQ and AVX-512VL (checked at run time)
-            return unsafe { self.surface_terms_avx512(w, h, pad, lat, src, rows, cols) };
+            return unsafe { self.surface_terms_avx512(w, h, pad, lat, src, cols) };
         }
         #[cfg(target_arch = "x86_64")]
         if x86::has_avx2() {
             // SAFETY: the CPU has AVX2 (checked at run time)
-            return unsafe { self.surface_terms_avx2(w, h, pad, lat, src, rows, cols) };
+            return unsafe { self.surface_terms_avx2(w, h, pad, lat, src, cols) };
         }
-        self.surface_terms_portable(w, h, pad, lat, src, rows, cols)
+        self.surface_terms_portable(w, h, pad, lat, src, cols)
     }
 
     /// [`Self::surface_terms`] compiled for AVX2.
@@ -478,10 +476,9 @@ impl KinectNoise {
         pad: &[f32],
         lat: &mut [f32],
         src: &mut [[f32; 2]],
-        rows: &[bool],
         cols: &[(usize, usize)],
     ) {
-        self.surface_terms_portable(w, h, pad, lat, src, rows, cols)
+        self.surface_terms_portable(w, h, pad, lat, src, cols)
     }
 
     /// [`Self::surface_terms`] compiled for AVX-512.
@@ -495,10 +492,9 @@ impl KinectNoise {
         pad: &[f32],
         lat: &mut [f32],
         src: &mut [[f32; 2]],
-        rows: &[bool],
         cols: &[(usize, usize)],
     ) {
-        self.surface_terms_portable(w, h, pad, lat, src, rows, cols)
+        self.surface_terms_portable(w, h, pad, lat, src, cols)
     }
 
     /// The loop of [`Self::surface_terms`], inlined into each of its compiled copies.
@@ -511,7 +507,6 @@ impl KinectNoise {
         pad: &[f32],
         lat: &mut [f32],
         src: &mut [[f32; 2]],
-        rows: &[bool],
         cols: &[(usize, usize)],
     ) {
         let k = &self.intrinsics;
@@ -531,7 +526,11 @@ impl KinectNoise {
         } else {
             max_inc.cos() as f32
         };
-        for v in (0..h).filter(|&v| rows.get(v).copied().unwrap_or(false)) {
+        for (v, &(u0, u1)) in cols.iter().enumerate().take(h) {
+            let (u0, u1) = (u0.min(w), u1.min(w));
+            if u0 >= u1 {
+                continue;
+            }
             let yv = ((v as f64 - k.cy) / k.fy) as f32;
             let y_dn = ((v as f64 + 1.0 - k.cy) / k.fy) as f32;
             let up = &pad[v * pw + 1..v * pw + 1 + w];
@@ -541,7 +540,6 @@ impl KinectNoise {
             let (x_row, xr_row) = (&xs[..w], &xs[1..w + 1]);
             let lat_row = &mut lat[v * w..(v + 1) * w];
             let src_row = &mut src[v * w..(v + 1) * w];
-            let (u0, u1) = cols.get(v).map_or((0, w), |&(a, b)| (a.min(w), b.min(w)));
             for u in u0..u1 {
                 let (z, zl, zr, zu, zd) = (zc_row[u], zl_row[u], zr_row[u], up[u], dn[u]);
                 let (xn, xr) = (x_row[u], xr_row[u]);
@@ -637,32 +635,29 @@ impl KinectNoise {
         }
     }
 
-    /// The shadow of the rows `v` with `rows[v]` of `d` into `src` (`[0, 0]`), at least in the
-    /// columns `cols[v].0..cols[v].1`.
-    fn shadow_into(&self, d: &DepthImage, rows: &[bool], cols: &[(usize, usize)], src: &mut [[f32; 2]]) {
+    /// The shadow of `d` into `src` (`[0, 0]`) in the columns `cols[v].0..cols[v].1` of each row
+    /// `v` (rows past `cols`' end: none).
+    fn shadow_into(&self, d: &DepthImage, cols: &[(usize, usize)], src: &mut [[f32; 2]]) {
         #[cfg(target_arch = "x86_64")]
         if x86::has_avx2() {
             // SAFETY: the CPU has AVX2 (checked at run time)
-            return unsafe { self.shadow_into_avx2(d, rows, cols, src) };
+            return unsafe { self.shadow_into_avx2(d, cols, src) };
         }
-        self.shadow_into_portable(d, rows, cols, src)
+        self.shadow_into_portable(d, cols, src)
     }
 
     /// [`Self::shadow_into`] compiled for AVX2 (same operations, so the same marks).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn shadow_into_avx2(&self, d: &DepthImage, rows: &[bool], cols: &[(usize, usize)], src: &mut [[f32; 2]]) {
-        self.shadow_into_portable(d, rows, cols, src)
+    fn shadow_into_avx2(&self, d: &DepthImage, cols: &[(usize, usize)], src: &mut [[f32; 2]]) {
+        self.shadow_into_portable(d, cols, src)
     }
 
     #[inline(always)]
-    fn shadow_into_portable(&self, d: &DepthImage, rows: &[bool], cols: &[(usize, usize)], src: &mut [[f32; 2]]) {
+    fn shadow_into_portable(&self, d: &DepthImage, cols: &[(usize, usize)], src: &mut [[f32; 2]]) {
         let w = d.width;
-        for (v, ((row, &dirty), out)) in d.data.chunks_exact(w).zip(rows).zip(src.chunks_exact_mut(w)).enumerate() {
-            if dirty {
-                let (lo, hi) = cols.get(v).copied().unwrap_or((0, w));
-                self.shadow_row(row, lo, hi, |u| out[u] = [0.0, 0.0]);
-            }
+        for ((row, &(lo, hi)), out) in d.data.chunks_exact(w).zip(cols).zip(src.chunks_exact_mut(w)) {
+            self.shadow_row(row, lo, hi, |u| out[u] = [0.0, 0.0]);
         }
     }
 }
@@ -1450,7 +1445,7 @@ mod tests {
         let reference = n.angles(&d);
         let mut buf = NoiseBuffers::default();
         buf.take_frame(&n, &d, None, true);
-        n.surface_terms(d.width, d.height, &buf.pad, &mut buf.lat, &mut buf.src, &buf.dirty, &buf.cols);
+        n.surface_terms(d.width, d.height, &buf.pad, &mut buf.lat, &mut buf.src, &buf.ranges);
         let (lat, src) = (&buf.lat, &buf.src);
         let scale = k.fx / KINECT_DEPTH_FOCAL_640;
         let max_inc = 80f64.to_radians();
@@ -1894,23 +1889,23 @@ mod tests {
             buf.take_frame(&n, &d, None, true);
             let terms = |kernel: Kernel| {
                 let (mut lat, mut src) = (vec![0f32; w * h], vec![[0f32; 2]; w * h]);
-                let (pad, rows, cols) = (&buf.pad, &buf.dirty, &buf.cols);
+                let (pad, cols) = (&buf.pad, &buf.ranges);
                 match kernel {
                     Kernel::Scalar => {
-                        n.surface_terms_portable(w, h, pad, &mut lat, &mut src, rows, cols);
-                        n.shadow_into_portable(&d, rows, cols, &mut src);
+                        n.surface_terms_portable(w, h, pad, &mut lat, &mut src, cols);
+                        n.shadow_into_portable(&d, cols, &mut src);
                     }
                     // SAFETY: kernels() lists only the kernels the CPU has
                     #[cfg(target_arch = "x86_64")]
                     Kernel::Avx2 => unsafe {
-                        n.surface_terms_avx2(w, h, pad, &mut lat, &mut src, rows, cols);
-                        n.shadow_into_avx2(&d, rows, cols, &mut src);
+                        n.surface_terms_avx2(w, h, pad, &mut lat, &mut src, cols);
+                        n.shadow_into_avx2(&d, cols, &mut src);
                     },
                     // SAFETY: as above
                     #[cfg(target_arch = "x86_64")]
                     Kernel::Avx512 => unsafe {
-                        n.surface_terms_avx512(w, h, pad, &mut lat, &mut src, rows, cols);
-                        n.shadow_into_avx2(&d, rows, cols, &mut src);
+                        n.surface_terms_avx512(w, h, pad, &mut lat, &mut src, cols);
+                        n.shadow_into_avx2(&d, cols, &mut src);
                     },
                     #[cfg(not(target_arch = "x86_64"))]
                     _ => unreachable!(),
