@@ -156,7 +156,7 @@ impl NoiseBuffers {
             let r = (fb / z_min as f64).ceil() + 1.0;
             if r < w as f64 { r as usize } else { w }
         };
-        let mut shadow_lo = vec![0usize; 0];
+        let mut shadow_lo: Vec<usize> = Vec::with_capacity(h);
         if fresh {
             self.model = Some(*model);
             self.width = w;
@@ -442,7 +442,6 @@ impl KinectNoise {
     /// The loop is plain Rust the compiler vectorises; on x86-64 with AVX2 it runs a copy
     /// compiled for 256-bit vectors (the same IEEE operations in the same order, so the same
     /// bits: the compiler neither fuses nor reorders float arithmetic).
-    #[allow(clippy::too_many_arguments)]
     fn surface_terms(
         &self,
         w: usize,
@@ -468,7 +467,6 @@ impl KinectNoise {
     /// [`Self::surface_terms`] compiled for AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
     fn surface_terms_avx2(
         &self,
         w: usize,
@@ -484,7 +482,6 @@ impl KinectNoise {
     /// [`Self::surface_terms`] compiled for AVX-512.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl")]
-    #[allow(clippy::too_many_arguments)]
     fn surface_terms_avx512(
         &self,
         w: usize,
@@ -499,7 +496,6 @@ impl KinectNoise {
 
     /// The loop of [`Self::surface_terms`], inlined into each of its compiled copies.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
     fn surface_terms_portable(
         &self,
         w: usize,
