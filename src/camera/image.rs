@@ -96,6 +96,24 @@ impl GrayImage {
     }
 }
 
+/// Row spans of a `width`-pixel image (`spans[v] = (lo, hi)`: the columns `lo..hi` of row `v`;
+/// `lo ≥ hi`: none) grown by `by` pixels every way: row `v` of the result, for `v < rows`, is
+/// the hull of the spans of rows `v − by ..= v + by` (those below `rows`; rows past the end of
+/// `spans` have none), each clipped to the image, widened by `by` columns on either side and
+/// clipped again; `(0, 0)` where no such row has a span.
+pub fn grow_spans(spans: &[(usize, usize)], rows: usize, width: usize, by: usize) -> Vec<(usize, usize)> {
+    (0..rows)
+        .map(|v| {
+            let near = spans.iter().take((v + by + 1).min(rows)).skip(v.saturating_sub(by));
+            let (lo, hi) = near
+                .map(|&(a, b)| (a.min(width), b.min(width)))
+                .filter(|(a, b)| a < b)
+                .fold((usize::MAX, 0), |(lo, hi), (a, b)| (lo.min(a), hi.max(b)));
+            if lo < hi { (lo.saturating_sub(by), (hi + by).min(width)) } else { (0, 0) }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -108,5 +126,16 @@ mod tests {
         assert!((d.valid_fraction() - 0.5).abs() < 1e-12);
         assert_eq!(d.to_millimetres(), vec![0, 1500, 0, 2000]);
         assert_eq!(DepthImage::new(3, 1).range(), None);
+    }
+
+    #[test]
+    fn spans_grow_by_rows_and_columns_within_the_image() {
+        // rows 0..5 of a 10-pixel image: a span at row 1, an empty one at row 2, one past the
+        // image's right edge at row 3, none given for row 4
+        let spans = [(0, 0), (4, 6), (7, 3), (8, 15)];
+        assert_eq!(grow_spans(&spans, 5, 10, 0), vec![(0, 0), (4, 6), (0, 0), (8, 10), (0, 0)]);
+        assert_eq!(grow_spans(&spans, 5, 10, 1), vec![(3, 7), (3, 7), (3, 10), (7, 10), (7, 10)]);
+        assert_eq!(grow_spans(&spans, 2, 10, 5), vec![(0, 10), (0, 10)]);
+        assert_eq!(grow_spans(&[], 2, 10, 3), vec![(0, 0), (0, 0)]);
     }
 }

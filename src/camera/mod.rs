@@ -12,6 +12,6 @@ pub mod intrinsics;
 pub mod noise;
 
 pub use extrinsics::{CalibrationFileError, CameraCalibration};
-pub use image::{DepthImage, GrayImage, RgbImage};
+pub use image::{DepthImage, GrayImage, RgbImage, grow_spans};
 pub use intrinsics::{Intrinsics, kinect_depth_intrinsics, kinect_ir_intrinsics, kinect_rgb_intrinsics};
 pub use noise::{KinectNoise, KinectNoiseParams, NoiseBuffers, NoiseKind};

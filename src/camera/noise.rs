@@ -10,7 +10,7 @@
 //! shadow map and the normals come from the clean frame itself. Pixels are independent (the real
 //! sensor's 9×9 correlation window, which correlates neighbours, is not modelled).
 
-use super::image::DepthImage;
+use super::image::{DepthImage, grow_spans};
 use super::intrinsics::{Intrinsics, KINECT_DEPTH_FOCAL_640};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -246,21 +246,12 @@ fn differing_columns(a: &[f32], b: &[f32]) -> Option<(usize, usize)> {
 
 /// Per row of a `w`×`h` frame, the columns whose surface terms a frame with output `spans`
 /// reads (`None`: all): a pixel's lateral source lies at most [`MAX_SHIFT_PX`] away along u and
-/// v, so each row takes the hull of its neighbours' spans within that many rows, widened by as
-/// many columns. `(0, 0)` for a row read by no output pixel.
+/// v, so the spans grown by that many pixels. `(0, 0)` for a row read by no output pixel.
 fn surface_columns(w: usize, h: usize, spans: Option<&[(usize, usize)]>) -> Vec<(usize, usize)> {
-    let Some(spans) = spans else { return vec![(0, w); h] };
-    let r = MAX_SHIFT_PX as usize;
-    (0..h)
-        .map(|v| {
-            let near = spans.iter().take((v + r + 1).min(h)).skip(v.saturating_sub(r));
-            let (lo, hi) = near
-                .map(|&(a, b)| (a.min(w), b.min(w)))
-                .filter(|(a, b)| a < b)
-                .fold((usize::MAX, 0), |(lo, hi), (a, b)| (lo.min(a), hi.max(b)));
-            if lo < hi { (lo.saturating_sub(r), (hi + r).min(w)) } else { (0, 0) }
-        })
-        .collect()
+    match spans {
+        Some(spans) => grow_spans(spans, h, w, MAX_SHIFT_PX as usize),
+        None => vec![(0, w); h],
+    }
 }
 
 impl KinectNoise {

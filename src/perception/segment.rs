@@ -13,7 +13,7 @@
 
 use super::background::{Background, TablePlane};
 use super::{DetectorParams, PixelBox};
-use crate::camera::{CameraCalibration, DepthImage};
+use crate::camera::{CameraCalibration, DepthImage, grow_spans};
 use crate::math::Vec3;
 
 /// A per-pixel mask (row-major, `true` = set), e.g. the pixels to ignore.
@@ -165,27 +165,18 @@ impl PixelGeometry {
                 }
             })
             .collect();
-        geom.row_words = (0..h)
+        // per row, the search region's columns from its first to its last
+        let extent: Vec<(usize, usize)> = (0..h)
             .map(|v| {
                 let r = &roi[v * w..(v + 1) * w];
                 match (r.iter().position(|x| *x), r.iter().rposition(|x| *x)) {
-                    (Some(a), Some(b)) => (a / 64, b / 64 + 1),
+                    (Some(a), Some(b)) => (a, b + 1),
                     _ => (0, 0),
                 }
             })
             .collect();
-        geom.read_spans = (0..h)
-            .map(|v| {
-                let rows = &roi[v.saturating_sub(1) * w..((v + 2).min(h)) * w];
-                let cols = |c: &[bool]| c.iter().position(|x| *x).map(|a| (a, c.iter().rposition(|x| *x).unwrap_or(a)));
-                rows.chunks_exact(w)
-                    .filter_map(cols)
-                    .fold(None, |acc: Option<(usize, usize)>, (a, b)| {
-                        Some(acc.map_or((a, b), |(lo, hi)| (lo.min(a), hi.max(b))))
-                    })
-                    .map_or((0, 0), |(a, b)| (a.saturating_sub(1), (b + 2).min(w)))
-            })
-            .collect();
+        geom.row_words = extent.iter().map(|&(a, b)| if a < b { (a / 64, (b - 1) / 64 + 1) } else { (0, 0) }).collect();
+        geom.read_spans = grow_spans(&extent, h, w, 1);
         geom.limit = limit;
         geom.roi = roi;
         geom
