@@ -3,7 +3,6 @@
 //! f32 keeps ~1e-7 m over the 2 m workcell, far below every margin used here.
 
 use crate::math::{Pose, Vec3};
-use parry3d::bounding_volume::Aabb;
 use parry3d::math::{Pose as PPose, Rot3 as PRot, Vector as PVec};
 
 /// nalgebra vector → parry vector.
@@ -16,21 +15,6 @@ pub(crate) fn vec_to_parry(v: &Vec3) -> PVec {
 #[inline]
 pub(crate) fn vec_from_parry(v: PVec) -> Vec3 {
     Vec3::new(v.x as f64, v.y as f64, v.z as f64)
-}
-
-/// Corners (min, max) → parry box, rounded outward to the next f32 so that it still holds
-/// everything the f64 box holds.
-#[inline]
-pub(crate) fn aabb_to_parry(lo: &Vec3, hi: &Vec3) -> Aabb {
-    let down = |x: f64| {
-        let f = x as f32;
-        if f as f64 > x { f.next_down() } else { f }
-    };
-    let up = |x: f64| {
-        let f = x as f32;
-        if (f as f64) < x { f.next_up() } else { f }
-    };
-    Aabb::new(PVec::new(down(lo.x), down(lo.y), down(lo.z)), PVec::new(up(hi.x), up(hi.y), up(hi.z)))
 }
 
 /// nalgebra isometry → parry pose.

@@ -3,10 +3,9 @@
 //! which margin applies, what is carried and what may be touched.
 
 use super::CollisionError;
-use super::convert::{aabb_to_parry, pose_to_parry, vec_from_parry};
+use super::convert::{pose_to_parry, vec_from_parry};
 use crate::kinematics::{ArmModel, HandConfig, ShapeKind, TreeJointKind};
 use crate::math::{ARM_DOF, JointVector, Pose, Vec3};
-use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::query::ClosestPoints;
 use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder, Shape};
 use std::sync::Arc;
@@ -189,7 +188,7 @@ struct ObstacleEntry {
     local: Pose,
     world: Pose,
     shape: Arc<dyn Shape>,
-    aabb: Aabb,
+    aabb: Box3,
     mount: bool,
     /// Bounding radius about the obstacle's origin, metres.
     radius: f64,
@@ -199,6 +198,27 @@ struct ObstacleEntry {
     hull: Hull,
     /// Inverse of the shape's (parry-frame) pose in the base frame.
     inverse: Pose,
+}
+
+/// An axis-aligned box, base frame, m: the first test of every pair. In f64, so the hot path
+/// converts nothing to parry's f32 types.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Box3 {
+    lo: Vec3,
+    hi: Vec3,
+}
+
+impl Box3 {
+    /// True when the boxes overlap or touch (closed boxes, as parry's `Aabb::intersects`).
+    #[inline]
+    fn intersects(&self, o: &Box3) -> bool {
+        self.lo.x <= o.hi.x
+            && o.lo.x <= self.hi.x
+            && self.lo.y <= o.hi.y
+            && o.lo.y <= self.hi.y
+            && self.lo.z <= o.hi.z
+            && o.lo.z <= self.hi.z
+    }
 }
 
 /// A capsule that encloses a shape (segment a–b, radius r), `exact` when it is the shape.
@@ -212,56 +232,81 @@ struct Hull {
     cylinder: Option<(f64, f64)>,
     /// Half extents of a box.
     cuboid: Option<[f64; 3]>,
+    /// Radius of the ball about the segment's midpoint that holds the hull, m.
+    reach: f64,
 }
 
 impl Hull {
     /// In the parry frame of the shape (cylinders along y, capsules along z).
     fn of(kind: &ShapeKind) -> Self {
-        match *kind {
+        let mut h = match *kind {
             ShapeKind::Box { half } => {
                 let k = (0..3).max_by(|&i, &j| half[i].total_cmp(&half[j])).unwrap_or(0);
                 let mut e = Vec3::zeros();
                 e[k] = half[k];
                 let r = (0..3).filter(|&i| i != k).map(|i| half[i] * half[i]).sum::<f64>().sqrt();
-                Self { a: -e, b: e, r, exact: false, cylinder: None, cuboid: Some(half) }
+                Self { a: -e, b: e, r, exact: false, cylinder: None, cuboid: Some(half), reach: 0.0 }
             }
             ShapeKind::Cylinder { radius, half_length } => {
                 let e = Vec3::new(0.0, half_length, 0.0);
-                Self { a: -e, b: e, r: radius, exact: false, cylinder: Some((radius, half_length)), cuboid: None }
+                Self {
+                    a: -e,
+                    b: e,
+                    r: radius,
+                    exact: false,
+                    cylinder: Some((radius, half_length)),
+                    cuboid: None,
+                    reach: 0.0,
+                }
             }
             ShapeKind::Capsule { radius, half_length } => {
                 let e = Vec3::new(0.0, 0.0, half_length);
-                Self { a: -e, b: e, r: radius, exact: true, cylinder: None, cuboid: None }
+                Self { a: -e, b: e, r: radius, exact: true, cylinder: None, cuboid: None, reach: 0.0 }
             }
-            ShapeKind::Sphere { radius } => {
-                Self { a: Vec3::zeros(), b: Vec3::zeros(), r: radius, exact: true, cylinder: None, cuboid: None }
-            }
-        }
+            ShapeKind::Sphere { radius } => Self {
+                a: Vec3::zeros(),
+                b: Vec3::zeros(),
+                r: radius,
+                exact: true,
+                cylinder: None,
+                cuboid: None,
+                reach: 0.0,
+            },
+        };
+        h.reach = 0.5 * (h.b - h.a).norm() + h.r;
+        h
     }
 }
 
 impl Hull {
     /// The axis-aligned box, grown by `margin`, of the shape this hull was made of with its
-    /// parry frame at `w`, in closed form: a cylinder of radius ρ and half length h along the
-    /// unit axis a has half extents `h|a_i| + ρ√(1 − a_i²)`, a box of half extents e turned by
-    /// R has `Σ_j |R_ij| e_j`, and a capsule or a sphere is its hull (the segment's box grown by
-    /// the radius). The same box as parry's `compute_aabb` (up to rounding), which finds the
-    /// cylinder's from six support points: this is what every check computes for every part.
-    fn world_aabb(&self, w: &Pose, margin: f64) -> Aabb {
+    /// parry frame at `w`, and the hull's segment ends there, from one rotation matrix. The box
+    /// in closed form: a cylinder of radius ρ and half length h along the unit axis a has half
+    /// extents `h|a_i| + ρ√(1 − a_i²)`, a box of half extents e turned by R has `Σ_j |R_ij| e_j`,
+    /// and a capsule or a sphere is its hull (the segment's box grown by the radius). The same
+    /// box as parry's `compute_aabb` (up to rounding), which finds the cylinder's from six
+    /// support points: this is what every check computes for every part.
+    #[inline]
+    fn place(&self, w: &Pose, margin: f64) -> (Box3, Vec3, Vec3) {
         let c = w.translation.vector;
         let m = w.rotation.to_rotation_matrix().into_inner();
+        let (a, b) = (m * self.a + c, m * self.b + c);
         let e = if let Some((radius, half)) = self.cylinder {
-            let a = m.column(1);
-            Vec3::from_fn(|i, _| half * a[i].abs() + radius * (1.0 - a[i] * a[i]).max(0.0).sqrt())
+            let ax = m.column(1);
+            Vec3::from_fn(|i, _| half * ax[i].abs() + radius * (1.0 - ax[i] * ax[i]).max(0.0).sqrt())
         } else if let Some(half) = self.cuboid {
             Vec3::from_fn(|i, _| (0..3).map(|j| m[(i, j)].abs() * half[j]).sum())
         } else {
-            let (a, b) = ((w * nalgebra::Point3::from(self.a)).coords, (w * nalgebra::Point3::from(self.b)).coords);
             let g = Vec3::from_element(self.r + margin);
-            return aabb_to_parry(&(a.inf(&b) - g), &(a.sup(&b) + g));
+            return (Box3 { lo: a.inf(&b) - g, hi: a.sup(&b) + g }, a, b);
         };
         let g = e.add_scalar(margin);
-        aabb_to_parry(&(c - g), &(c + g))
+        (Box3 { lo: c - g, hi: c + g }, a, b)
+    }
+
+    /// The box of [`Hull::place`] alone.
+    fn world_aabb(&self, w: &Pose, margin: f64) -> Box3 {
+        self.place(w, margin).0
     }
 }
 
@@ -270,8 +315,7 @@ impl Hull {
 struct Scratch {
     poses: Vec<Pose>,
     iso: Vec<Pose>,
-    wp: Vec<parry3d::math::Pose>,
-    bb: Vec<Aabb>,
+    bb: Vec<Box3>,
     seg: Vec<(Vec3, Vec3)>,
     sph: Vec<(Vec3, f64)>,
 }
@@ -498,8 +542,8 @@ impl CollisionWorld {
             let (shape, fix) = parry_shape(&o.kind);
             let world = o.pose * fix;
             let pose = pose_to_parry(&world);
-            let aabb = shape.compute_aabb(&pose);
             let hull = Hull::of(&o.kind);
+            let aabb = hull.world_aabb(&world, 0.0);
             entries.push(ObstacleEntry {
                 hull_a: (world * nalgebra::Point3::from(hull.a)).coords,
                 hull_b: (world * nalgebra::Point3::from(hull.b)).coords,
@@ -633,19 +677,16 @@ impl CollisionWorld {
         self.fk.poses(q, &cfg.hand, &mut s.poses);
         let margin = cfg.margin.max(0.0);
         let m32 = margin as f32;
-        let Scratch { poses, iso, wp, bb, seg, sph } = s;
+        let Scratch { poses, iso, bb, seg, sph } = s;
         iso.clear();
-        wp.clear();
         bb.clear();
         seg.clear();
         sph.clear();
         for r in &self.robot {
             let w = poses[r.link] * r.local;
-            let p = pose_to_parry(&w);
-            bb.push(r.hull.world_aabb(&w, margin));
-            wp.push(p);
-            let (a, b) = ((w * nalgebra::Point3::from(r.hull.a)).coords, (w * nalgebra::Point3::from(r.hull.b)).coords);
-            sph.push(((a + b) * 0.5, 0.5 * (b - a).norm() + r.hull.r));
+            let (bx, a, b) = r.hull.place(&w, margin);
+            bb.push(bx);
+            sph.push(((a + b) * 0.5, r.hull.reach));
             seg.push((a, b));
             iso.push(w);
         }
@@ -674,8 +715,11 @@ impl CollisionWorld {
                 if lower >= margin {
                     continue;
                 }
-                let d =
-                    if exact { found(lower) } else { near(&wp[i], r.shape.as_ref(), &o.pose, o.shape.as_ref(), m32) };
+                let d = if exact {
+                    found(lower)
+                } else {
+                    near(&pose_to_parry(&iso[i]), r.shape.as_ref(), &o.pose, o.shape.as_ref(), m32)
+                };
                 if let Some(d) = d {
                     return Some(Collision { a: r.name.clone(), b: o.name.clone(), distance: d });
                 }
@@ -696,7 +740,7 @@ impl CollisionWorld {
                 if r.kind != PartKind::Arm || r.body == self.tcp_body || !cbb.intersects(&bb[i]) {
                     continue;
                 }
-                if let Some(d) = near(cp, co.shape.as_ref(), &wp[i], r.shape.as_ref(), m32) {
+                if let Some(d) = near(cp, co.shape.as_ref(), &pose_to_parry(&iso[i]), r.shape.as_ref(), m32) {
                     return Some(Collision { a: co.name.clone(), b: r.name.clone(), distance: d });
                 }
             }
@@ -727,7 +771,7 @@ impl CollisionWorld {
                 if !bb[a].intersects(&bb[b]) {
                     continue;
                 }
-                near(&wp[a], ra.shape.as_ref(), &wp[b], rb.shape.as_ref(), m32)
+                near(&pose_to_parry(&iso[a]), ra.shape.as_ref(), &pose_to_parry(&iso[b]), rb.shape.as_ref(), m32)
             };
             if let Some(d) = d {
                 return Some(Collision { a: ra.name.clone(), b: rb.name.clone(), distance: d });
@@ -793,6 +837,7 @@ mod tests {
 
     #[test]
     fn closed_form_boxes_are_parrys_boxes() {
+        use parry3d::bounding_volume::BoundingVolume;
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let kinds = [
@@ -821,9 +866,10 @@ mod tests {
                 let margin = 0.01;
                 let mine = hull.world_aabb(&w, margin);
                 let theirs = shape.compute_aabb(&pose_to_parry(&w)).loosened(margin as f32);
+                let (lo, hi) = (vec_from_parry(theirs.mins), vec_from_parry(theirs.maxs));
                 for k in 0..3 {
-                    assert!((mine.mins[k] - theirs.mins[k]).abs() < 2e-6, "{kind:?} {k}: {mine:?} vs {theirs:?}");
-                    assert!((mine.maxs[k] - theirs.maxs[k]).abs() < 2e-6, "{kind:?} {k}: {mine:?} vs {theirs:?}");
+                    assert!((mine.lo[k] - lo[k]).abs() < 2e-6, "{kind:?} {k}: {mine:?} vs {theirs:?}");
+                    assert!((mine.hi[k] - hi[k]).abs() < 2e-6, "{kind:?} {k}: {mine:?} vs {theirs:?}");
                 }
             }
         }
