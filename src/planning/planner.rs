@@ -95,11 +95,15 @@ pub struct PlanParams {
     pub smoothing_joint_weight: f64,
     /// Plans tried (the first plan and the re-plans): 2, as the paper.
     pub attempts: usize,
-    /// Throw plans tried, one per throw orientation (the nearest first): 4. The throw pose has
+    /// Throw plans tried, one per throw orientation (the nearest first): 16. The throw pose has
     /// many orientations, each a different arm posture, and a tree that cannot reach one often
-    /// reaches the next; measured over `bench plan --n 200`'s throws before the partial lift
+    /// reaches the next. Measured over `bench plan --n 200`'s throws before the partial lift
     /// ([`LIFT_FRACTIONS`]), 2 found 128 of 138 and 4 found 135 (the other 3 were lifts that
-    /// failed); with it, 4 find 136.
+    /// failed); with it, 4 found 136. With closed-form collision boxes (a check 2.1 → 1.2 µs),
+    /// `bench plan --n 200 --deterministic` workspace throws, 4 / 8 / 16 attempts: 136 / 137 /
+    /// 138 of 138 (placement seed 2013), 139 / 142 / 142 of 142 (seed 7), 131 / 135 / 137 of 139
+    /// (seed 11; one of the two left is a lift that fails). Only a throw that the earlier
+    /// attempts could not plan takes the later ones, so every plan they found stays the same.
     pub throw_attempts: usize,
     /// Wall-clock budget of the whole plan, both attempts.
     pub time_budget: Duration,
@@ -156,7 +160,7 @@ impl Default for PlanParams {
             smoothing_budget: Duration::from_millis(10),
             smoothing_joint_weight: 0.05,
             attempts: 2,
-            throw_attempts: 4,
+            throw_attempts: 16,
             time_budget: Duration::from_millis(500),
             throw_tolerance_position: 0.01,
             throw_tolerance_rotation: 0.05,
