@@ -836,6 +836,26 @@ mod tests {
     use std::path::PathBuf;
 
     #[test]
+    fn boxes_intersect_when_they_overlap_or_touch_on_every_axis() {
+        let b = |lo: [f64; 3], hi: [f64; 3]| Box3 { lo: Vec3::from(lo), hi: Vec3::from(hi) };
+        let unit = b([0.0; 3], [1.0; 3]);
+        assert!(unit.intersects(&b([0.5; 3], [2.0; 3])));
+        assert!(unit.intersects(&b([0.2; 3], [0.3; 3])), "one inside the other");
+        assert!(unit.intersects(&b([1.0, 0.0, 0.0], [2.0, 1.0, 1.0])), "touching faces");
+        for k in 0..3 {
+            // apart along one axis only, on either side
+            let mut lo = [0.0; 3];
+            let mut hi = [1.0; 3];
+            lo[k] = 1.0 + 1e-9;
+            hi[k] = 2.0;
+            assert!(!unit.intersects(&b(lo, hi)) && !b(lo, hi).intersects(&unit), "axis {k}");
+            lo[k] = -2.0;
+            hi[k] = -1e-9;
+            assert!(!unit.intersects(&b(lo, hi)) && !b(lo, hi).intersects(&unit), "axis {k}");
+        }
+    }
+
+    #[test]
     fn closed_form_boxes_are_parrys_boxes() {
         use parry3d::bounding_volume::BoundingVolume;
         use rand::{Rng, SeedableRng};
