@@ -6,13 +6,17 @@
 use super::common::*;
 use std::path::Path;
 
-/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit f7cd8e3 (noise and
-/// robot mask computed only where the detector reads): 496/500 = 0.992 (Wilson 95 %:
-/// 0.980..0.997), all 500 outcome lines the same as at 0499278 (eq. 5 against two frames,
+/// Success rate of `kinect-grasp trials --n 500 --seed 1 --jobs 2` at commit cf7f25d (throws
+/// tried at up to 16 orientations): 496/500 = 0.992 (Wilson 95 %: 0.980..0.997), the same 4
+/// failures; 20 trials changed a throw's path (a workspace throw whose first 4 attempts had
+/// failed, which the joint planner used to plan, now planned by a later attempt), all 20 still
+/// successes. At f7cd8e3 (noise and robot mask computed only where the detector reads) it was
+/// 496/500, all 500 outcome lines the same as at 0499278 (eq. 5 against two frames,
 /// 496/500), the same 4 failures as at 9971c2d (496/500; at 487dbac it was 494/500 = 0.988, at
 /// 3be2779 493/500 = 0.986, at 668756d 492/500 = 0.984, at 1d455a5 491/500 = 0.982, at e4b14ba
-/// 489/500 = 0.978, at 13a89f0 461/500 = 0.922). The gate's own 30 trials (that batch's first 30) scored 30/30 at f7cd8e3; the floor
-/// is 0.942, i.e. 29 of 30 (28 of 30 is 0.933).
+/// 489/500 = 0.978, at 13a89f0 461/500 = 0.922). The gate's own 30 trials (that batch's first
+/// 30) scored 30/30 at f7cd8e3 and at cf7f25d; the floor is 0.942, i.e. 29 of 30 (28 of 30 is
+/// 0.933).
 const RATE_500: f64 = 0.992;
 /// Trials in the gate and its batch seed.
 const N: usize = 30;
