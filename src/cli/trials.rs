@@ -97,6 +97,9 @@ fn print_summary(s: &report::Summary) {
         mm(&s.tcp_error_throw_m)
     );
     println!("trials per minute: {:.2}; unexpected contacts: {}", s.trials_per_minute, s.unexpected_contacts);
+    if !s.motions_by_planner.is_empty() {
+        println!("motions planned by the workspace / joint tree: {}", report::planner_counts(s));
+    }
     for f in s.failed.iter().take(10) {
         println!("  failed trial {} ({}): {}", f.trial, f.outcome, f.replay);
     }

@@ -91,6 +91,9 @@ pub struct Event {
     /// Planning time, ms (wall clock), on plan events.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub planning_ms: Option<f64>,
+    /// The planner whose tree found the motion (`workspace` or `joint`), on plan events.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planner: Option<String>,
     /// Scorer annotations (ground truth comparisons), filled by the observer.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub detection_error_m: Option<f64>,
@@ -112,6 +115,7 @@ impl Event {
             what: what.into(),
             grasp_point: None,
             planning_ms: None,
+            planner: None,
             detection_error_m: None,
             tcp_error_m: None,
             object: None,

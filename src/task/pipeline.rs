@@ -43,6 +43,9 @@ pub struct PlannedMotion {
     pub trajectory: Box<dyn JointTrajectory>,
     /// Wall time spent planning, ms.
     pub planning_ms: f64,
+    /// The planner whose tree found it (`None`: a straight segment, no tree): the closed loop
+    /// plans with the workspace tree and, when that finds nothing, with the joint-space one.
+    pub planner: Option<crate::planning::Planner>,
 }
 
 /// A planned reach for a grasp: to the pre-grasp pose, the straight final approach, and the
@@ -518,8 +521,8 @@ impl Motion {
         Err((first.unwrap_or(PlanFailure::NoPath("no planner ran".into())), budget_spent))
     }
 
-    fn motion(t: crate::planning::Trajectory, ms: f64) -> PlannedMotion {
-        PlannedMotion { trajectory: Box::new(Timed(t)), planning_ms: ms }
+    fn motion(t: crate::planning::Trajectory, ms: f64, planner: Option<crate::planning::Planner>) -> PlannedMotion {
+        PlannedMotion { trajectory: Box::new(Timed(t)), planning_ms: ms, planner }
     }
 
     /// [`Self::motion`] of `t` after the escape `escape`, when there is one.
@@ -527,10 +530,13 @@ impl Motion {
         escape: Option<crate::planning::Trajectory>,
         t: crate::planning::Trajectory,
         ms: f64,
+        planner: Option<crate::planning::Planner>,
     ) -> PlannedMotion {
         match escape {
-            Some(e) => PlannedMotion { trajectory: Box::new(Chain(vec![Timed(e), Timed(t)])), planning_ms: ms },
-            None => Self::motion(t, ms),
+            Some(e) => {
+                PlannedMotion { trajectory: Box::new(Chain(vec![Timed(e), Timed(t)])), planning_ms: ms, planner }
+            }
+            None => Self::motion(t, ms, planner),
         }
     }
 
@@ -647,8 +653,8 @@ impl Motion {
         let (to_pre, approach) = plan.split();
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         Ok(GraspMotion {
-            to_pre: Self::motion_after(escape, to_pre, ms),
-            approach: Self::motion(approach, 0.0),
+            to_pre: Self::motion_after(escape, to_pre, ms, Some(plan.planner)),
+            approach: Self::motion(approach, 0.0, None),
             preshape,
             grasp_point,
         })
@@ -722,7 +728,7 @@ impl Motion {
             }
         }
         let plan = plan?;
-        Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
+        Ok(Self::motion(plan.trajectory, t0.elapsed().as_secs_f64() * 1e3, None))
     }
 
     /// Path to the throw point carrying `carried`, avoiding the objects still on the table.
@@ -749,7 +755,7 @@ impl Motion {
         let plan = self
             .workspace_then_joint(|planner, rng| crate::planning::plan_throw(&world, &req, planner, &p, rng))
             .map_err(|(e, _)| e)?;
-        Ok(Self::motion_after(escape, plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
+        Ok(Self::motion_after(escape, plan.trajectory, t0.elapsed().as_secs_f64() * 1e3, Some(plan.planner)))
     }
 
     /// True when the side grasp of `target` (any of the tilts, the open hand) has a collision
@@ -811,7 +817,7 @@ impl Motion {
         let mut rng = self.next_rng();
         let zero = JointVector::zeros();
         let plan = Self::outcome(crate::planning::plan_to_joints(&world, &q, &zero, None, &self.params, &mut rng))?;
-        Ok(Self::motion_after(escape, plan.trajectory, t0.elapsed().as_secs_f64() * 1e3))
+        Ok(Self::motion_after(escape, plan.trajectory, t0.elapsed().as_secs_f64() * 1e3, Some(plan.planner)))
     }
 }
 

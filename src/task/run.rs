@@ -775,7 +775,12 @@ fn log_event(report: &mut RunReport, e: Event, verbose: bool) {
             e.target.map(|t| format!("target {t}")).unwrap_or_default(),
             e.what,
             e.detection_error_m.map(|d| format!("  detection error {:.1} mm", d * 1e3)).unwrap_or_default(),
-            e.planning_ms.map(|d| format!("  planning {:.1} ms", d)).unwrap_or_default(),
+            e.planning_ms
+                .map(|d| {
+                    let by = e.planner.as_ref().map(|k| format!(" ({k} tree)")).unwrap_or_default();
+                    format!("  planning {d:.1} ms{by}")
+                })
+                .unwrap_or_default(),
             e.tcp_error_m.map(|d| format!("  tcp error {:.1} mm", d * 1e3)).unwrap_or_default(),
         );
     }
@@ -808,6 +813,7 @@ fn start_throw(
         Ok(p) => {
             let mut e = Event::new(t, TaskState::ToThrow, Some(job.target.id), "to the throw point");
             e.planning_ms = Some(p.planning_ms);
+            e.planner = p.planner.map(|k| k.as_str().to_string());
             log_event(report, e, verbose);
             report.plans.push(executed("throw", Some(job.target.id), t, p.trajectory.as_ref()));
             *current = Some(job);
@@ -906,6 +912,7 @@ fn start_zero(
     };
     let mut e = Event::new(t, TaskState::ToZero, None, "nothing left; back to the zero pose");
     e.planning_ms = Some(p.planning_ms);
+    e.planner = p.planner.map(|k| k.as_str().to_string());
     log_event(report, e, verbose);
     report.plans.push(executed("zero", None, t, p.trajectory.as_ref()));
     Some(Phase::Following { follower: Follower::new(p.trajectory), then: Next::Idle, state: TaskState::ToZero })
@@ -940,6 +947,7 @@ fn start_job(
             };
             let mut e = Event::new(t, TaskState::ToGrasp, Some(job.target.id), what);
             e.planning_ms = Some(to_pre.planning_ms);
+            e.planner = to_pre.planner.map(|k| k.as_str().to_string());
             e.grasp_point = Some([grasp_point.x, grasp_point.y, grasp_point.z]);
             log_event(report, e, verbose);
             report.plans.push(executed("grasp", Some(job.target.id), t, to_pre.trajectory.as_ref()));

@@ -35,6 +35,11 @@ pub struct ObjectRecord {
     /// Planning times, ms (wall clock).
     #[serde(default)]
     pub planning_ms: Vec<f64>,
+    /// The planner whose tree found each of the object's planned motions (the reach, then the
+    /// throw; a reach again after a failed grasp), `workspace` or `joint`: the closed loop plans
+    /// with the paper's workspace tree and, when that finds nothing, with the joint-space one.
+    #[serde(default)]
+    pub planners: Vec<String>,
 }
 
 /// One trial.

@@ -86,6 +86,9 @@ pub struct Summary {
     pub tcp_error_throw_m: Percentiles,
     /// Planning time per plan, ms.
     pub planning_ms: Percentiles,
+    /// The objects' planned motions (reaches and throws) by the planner whose tree found them:
+    /// `workspace` (the paper's), or `joint` where the workspace tree found nothing.
+    pub motions_by_planner: BTreeMap<String, usize>,
     /// Wall time per trial, s.
     pub wall_time_s: Percentiles,
     /// Simulated seconds per wall second, per trial (one core each).
@@ -118,6 +121,7 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
     let mut per_kind: BTreeMap<String, KindStats> = BTreeMap::new();
     let (mut det, mut tg, mut tt, mut plan, mut wall, mut rtf) = (vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut overhead = vec![];
+    let mut motions_by_planner: BTreeMap<String, usize> = BTreeMap::new();
     let mut mp = crate::task::StageProfile::default();
     let mut contacts = 0;
     for r in records {
@@ -153,6 +157,9 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
             tg.extend(o.tcp_error_grasp_m);
             tt.extend(o.tcp_error_throw_m);
             plan.extend(o.planning_ms.iter().copied());
+            for k in &o.planners {
+                *motions_by_planner.entry(k.clone()).or_insert(0) += 1;
+            }
         }
     }
     let nf = n.max(1) as f64;
@@ -197,6 +204,7 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
         tcp_error_grasp_m: Percentiles::of(&tg),
         tcp_error_throw_m: Percentiles::of(&tt),
         planning_ms: Percentiles::of(&plan),
+        motions_by_planner,
         wall_time_s: Percentiles::of(&wall),
         real_time_factor: Percentiles::of(&rtf),
         overhead_ratio: Percentiles::of(&overhead),
@@ -213,6 +221,14 @@ fn mm(p: &Percentiles) -> String {
         (Some(a), Some(b), Some(c)) => format!("{:.1} / {:.1} / {:.1} mm (n = {})", a * 1e3, b * 1e3, c * 1e3, p.n),
         _ => "n/a".into(),
     }
+}
+
+/// The objects' motions by planner: `N workspace, M joint (x% joint)`.
+pub fn planner_counts(s: &Summary) -> String {
+    let get = |k: &str| s.motions_by_planner.get(k).copied().unwrap_or(0);
+    let (w, j) = (get("workspace"), get("joint"));
+    let share = if w + j > 0 { 100.0 * j as f64 / (w + j) as f64 } else { 0.0 };
+    format!("{w} workspace, {j} joint ({share:.1}% joint)")
 }
 
 /// Markdown rendering of a summary.
@@ -241,6 +257,9 @@ pub fn to_markdown(s: &Summary) -> String {
     o.push_str(&format!("| tcp error at the throw point | {} |\n", mm(&s.tcp_error_throw_m)));
     if let (Some(a), Some(b)) = (s.planning_ms.median, s.planning_ms.p95) {
         o.push_str(&format!("| planning time | {a:.1} / {b:.1} ms |\n"));
+    }
+    if !s.motions_by_planner.is_empty() {
+        o.push_str(&format!("| motions planned by the workspace / joint tree | {} |\n", planner_counts(s)));
     }
     if let (Some(a), Some(b)) = (s.wall_time_s.median, s.wall_time_s.p95) {
         o.push_str(&format!("| wall time per trial | {a:.1} / {b:.1} s |\n"));
@@ -328,4 +347,63 @@ pub fn write_plots(dir: &Path, records: &[TrialRecord], s: &Summary) -> Result<V
     plot::histogram(&p, "tcp error at the grasp and throw points", "error (mm)", &tcp, 20).map_err(e)?;
     written.push(p.display().to_string());
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trials::record::ObjectRecord;
+
+    fn object(planners: &[&str]) -> ObjectRecord {
+        ObjectRecord {
+            name: "can".into(),
+            kind: "cylinder".into(),
+            x: -0.6,
+            y: 0.0,
+            yaw_deg: 0.0,
+            in_bin: true,
+            failure_stage: None,
+            reason: None,
+            detection_error_m: None,
+            tcp_error_grasp_m: None,
+            tcp_error_throw_m: None,
+            planning_ms: planners.iter().map(|_| 1.0).collect(),
+            planners: planners.iter().map(|s| s.to_string()).collect(),
+        }
+    }
+
+    fn trial(index: u64, objects: Vec<ObjectRecord>) -> TrialRecord {
+        TrialRecord {
+            trial: index,
+            seed: index,
+            success: true,
+            failure_stage: None,
+            objects,
+            unexpected_contacts: 0,
+            contacts: vec![],
+            sim_time_s: 1.0,
+            wall_time_s: 0.1,
+            profile: Default::default(),
+            started_unix_s: 0.0,
+            finished_unix_s: 0.0,
+            error: None,
+        }
+    }
+
+    #[test]
+    fn motions_are_counted_by_the_planner_that_found_them() {
+        let records = [
+            trial(0, vec![object(&["workspace", "workspace"]), object(&["workspace", "joint"])]),
+            trial(1, vec![object(&["joint", "workspace", "workspace"])]),
+        ];
+        let s = summarise(&records, "");
+        assert_eq!(s.motions_by_planner.get("workspace"), Some(&5));
+        assert_eq!(s.motions_by_planner.get("joint"), Some(&2));
+        assert_eq!(planner_counts(&s), "5 workspace, 2 joint (28.6% joint)");
+        assert!(to_markdown(&s).contains("| motions planned by the workspace / joint tree | 5 workspace, 2 joint"));
+        // records written before the field existed read as no motions, and print no row
+        let old = summarise(&[trial(0, vec![object(&[])])], "");
+        assert!(old.motions_by_planner.is_empty());
+        assert!(!to_markdown(&old).contains("motions planned"));
+    }
 }

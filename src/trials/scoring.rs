@@ -207,6 +207,7 @@ impl Scorer {
                 tcp_error_grasp_m: None,
                 tcp_error_throw_m: None,
                 planning_ms: vec![],
+                planners: vec![],
             };
             if let Some(r) = &so.skip_reason {
                 rec.failure_stage = Some(F::Skipped);
@@ -225,6 +226,12 @@ impl Scorer {
                 .iter()
                 .filter(|e| e.target.is_some_and(|t| o.targets.contains(&t)))
                 .filter_map(|e| e.planning_ms)
+                .collect();
+            rec.planners = report
+                .events
+                .iter()
+                .filter(|e| e.target.is_some_and(|t| o.targets.contains(&t)))
+                .filter_map(|e| e.planner.clone())
                 .collect();
             if !rec.in_bin {
                 let pipeline = report

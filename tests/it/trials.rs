@@ -75,6 +75,22 @@ fn fixed_seed_trials_hold_the_measured_success_rate_and_are_deterministic() {
         rate >= RATE_500 - 0.05,
         "success {successes}/{N} = {rate:.3} is more than 5 points below the 500-trial rate {RATE_500}; failed: {failed:?}"
     );
+    // every planned motion of an object (its reach, its throw) names the tree that found it
+    let mut by: std::collections::BTreeMap<String, usize> = Default::default();
+    for o in a.iter().flat_map(|l| l["objects"].as_array().cloned().unwrap_or_default()) {
+        let planners = o["planners"].as_array().cloned().unwrap_or_default();
+        assert_eq!(planners.len(), o["planning_ms"].as_array().map_or(0, |p| p.len()), "one planner a plan: {o}");
+        if o["in_bin"] == true {
+            assert!(planners.len() >= 2, "a reach and a throw: {o}");
+        }
+        for k in planners {
+            let k = k.as_str().unwrap_or_default().to_string();
+            assert!(k == "workspace" || k == "joint", "{k}");
+            *by.entry(k).or_default() += 1;
+        }
+    }
+    println!("motions by planner: {by:?}");
+    assert!(by.get("workspace").copied().unwrap_or(0) > 0, "the workspace tree planned nothing: {by:?}");
     // the same seeds again on one worker: identical outcome lines
     let k = 5;
     let b = run_batch(&dir.join("b.jsonl"), k, 1);
