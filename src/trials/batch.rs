@@ -184,21 +184,7 @@ mod tests {
     use crate::trials::record::TrialRecord;
 
     fn fake(index: u64, seed: u64) -> TrialRecord {
-        TrialRecord {
-            trial: index,
-            seed,
-            success: !seed.is_multiple_of(3),
-            failure_stage: None,
-            objects: vec![],
-            unexpected_contacts: 0,
-            contacts: vec![],
-            sim_time_s: 1.0,
-            wall_time_s: 0.1,
-            profile: Default::default(),
-            started_unix_s: 0.0,
-            finished_unix_s: 0.0,
-            error: None,
-        }
+        TrialRecord::blank(index, seed, !seed.is_multiple_of(3))
     }
 
     fn tmp(name: &str) -> PathBuf {

@@ -80,6 +80,27 @@ pub struct TrialRecord {
 }
 
 impl TrialRecord {
+    /// A record of trial `trial` with seed `seed`, no objects and no contacts, 1 s simulated
+    /// in 0.1 s (for tests).
+    #[cfg(test)]
+    pub(crate) fn blank(trial: u64, seed: u64, success: bool) -> Self {
+        Self {
+            trial,
+            seed,
+            success,
+            failure_stage: None,
+            objects: vec![],
+            unexpected_contacts: 0,
+            contacts: vec![],
+            sim_time_s: 1.0,
+            wall_time_s: 0.1,
+            profile: Default::default(),
+            started_unix_s: 0.0,
+            finished_unix_s: 0.0,
+            error: None,
+        }
+    }
+
     /// The line with wall-clock fields blanked: what must repeat for the same seed.
     pub fn outcome_line(&self) -> String {
         let mut r = self.clone();

@@ -373,21 +373,7 @@ mod tests {
     }
 
     fn trial(index: u64, objects: Vec<ObjectRecord>) -> TrialRecord {
-        TrialRecord {
-            trial: index,
-            seed: index,
-            success: true,
-            failure_stage: None,
-            objects,
-            unexpected_contacts: 0,
-            contacts: vec![],
-            sim_time_s: 1.0,
-            wall_time_s: 0.1,
-            profile: Default::default(),
-            started_unix_s: 0.0,
-            finished_unix_s: 0.0,
-            error: None,
-        }
+        TrialRecord { objects, ..TrialRecord::blank(index, index, true) }
     }
 
     #[test]

@@ -352,21 +352,7 @@ mod tests {
     use super::*;
 
     fn record(index: u64, seed: u64) -> TrialRecord {
-        TrialRecord {
-            trial: index,
-            seed,
-            success: true,
-            failure_stage: None,
-            objects: vec![],
-            unexpected_contacts: 0,
-            contacts: vec![],
-            sim_time_s: 1.5,
-            wall_time_s: 0.1,
-            profile: Default::default(),
-            started_unix_s: 0.0,
-            finished_unix_s: 0.0,
-            error: None,
-        }
+        TrialRecord { sim_time_s: 1.5, ..TrialRecord::blank(index, seed, true) }
     }
 
     fn sh(script: &str) -> WorkerCommand {
