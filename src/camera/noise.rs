@@ -148,14 +148,7 @@ impl NoiseBuffers {
         let (w, h) = (clean.width, clean.height);
         let pw = w + 2;
         // how far left of a change the shadow reaches, from the change's nearest valid depth
-        let fb = model.intrinsics.fx * model.params.baseline_m;
-        let reach = |z_min: f32| -> usize {
-            if !model.params.shadow || !(fb > 0.0) {
-                return 0;
-            }
-            let r = (fb / z_min as f64).ceil() + 1.0;
-            if r < w as f64 { r as usize } else { w }
-        };
+        let reach = |z_min: f32| if model.params.shadow { model.shadow_reach(z_min, w).unwrap_or(0) } else { 0 };
         let mut shadow_lo: Vec<usize> = Vec::with_capacity(h);
         if fresh {
             self.model = Some(*model);
@@ -185,8 +178,7 @@ impl NoiseBuffers {
                 let range = if read(v) { differing_columns(a, b) } else { None };
                 let (lo, hi) = range.unwrap_or((0, 0));
                 if lo < hi {
-                    let valid = |z: &&f32| z.is_finite() && **z > 0.0;
-                    let z_min = a[lo..hi].iter().chain(&b[lo..hi]).filter(valid).fold(f32::INFINITY, |m, &z| m.min(z));
+                    let z_min = nearest_valid(a[lo..hi].iter().chain(&b[lo..hi]));
                     shadow_lo.push(lo.saturating_sub(reach(z_min)));
                     b[lo..hi].copy_from_slice(&a[lo..hi]);
                 } else {
@@ -220,6 +212,11 @@ impl NoiseBuffers {
             }
         }
     }
+}
+
+/// The nearest valid depth (finite, > 0) of `zs`, m; infinite when none is valid.
+fn nearest_valid<'a>(zs: impl IntoIterator<Item = &'a f32>) -> f32 {
+    zs.into_iter().filter(|z| z.is_finite() && **z > 0.0).fold(f32::INFINITY, |m, &z| m.min(z))
 }
 
 /// The columns `lo..hi` from the first to the last pixel whose bits differ between two rows of
@@ -558,6 +555,18 @@ impl KinectNoise {
         }
     }
 
+    /// How many columns left of the pixels that cast it a shadow can fall, at most `cap`: a
+    /// pixel `u'` shadows `u < u'` only when `u' − u < fx·b/z'`, so `⌈fx·b/z_min⌉ + 1` for the
+    /// casters' nearest valid depth `z_min` (m). `None` when `fx·b` is not positive (no bound).
+    fn shadow_reach(&self, z_min: f32, cap: usize) -> Option<usize> {
+        let fb = self.intrinsics.fx * self.params.baseline_m;
+        if !(fb > 0.0) {
+            return None;
+        }
+        let r = (fb / z_min as f64).ceil() + 1.0;
+        Some(if r < cap as f64 { r as usize } else { cap })
+    }
+
     /// Calls `mark(k)` for every shadowed pixel index `k` (see [`Self::shadow_mask`]).
     fn shadow_rows(&self, d: &DepthImage, mut mark: impl FnMut(usize)) {
         let w = d.width;
@@ -583,13 +592,8 @@ impl KinectNoise {
         if lo >= hi {
             return;
         }
-        let end = if fb > 0.0 && fb.is_finite() {
-            let z_min = row[hi..].iter().filter(|z| z.is_finite() && **z > 0.0).fold(f32::INFINITY, |m, &z| m.min(z));
-            let reach = (fb / z_min as f64).ceil() + 1.0;
-            if reach < (row.len() - hi) as f64 { hi + reach as usize } else { row.len() }
-        } else {
-            row.len()
-        };
+        let rest = row.len() - hi;
+        let end = hi + self.shadow_reach(nearest_valid(&row[hi..]), rest).unwrap_or(rest);
         let mut min_up = f64::INFINITY;
         let (mut ups, mut valid) = ([0f64; BLOCK], [false; BLOCK]);
         // columns as exact i32 → f64 conversions (they vectorise; usize → f64 does not)
