@@ -239,42 +239,27 @@ struct Hull {
 impl Hull {
     /// In the parry frame of the shape (cylinders along y, capsules along z).
     fn of(kind: &ShapeKind) -> Self {
-        let mut h = match *kind {
+        // the segment's half e, the radius about it, and whether the capsule is the shape
+        let (e, r, exact) = match *kind {
             ShapeKind::Box { half } => {
                 let k = (0..3).max_by(|&i, &j| half[i].total_cmp(&half[j])).unwrap_or(0);
                 let mut e = Vec3::zeros();
                 e[k] = half[k];
-                let r = (0..3).filter(|&i| i != k).map(|i| half[i] * half[i]).sum::<f64>().sqrt();
-                Self { a: -e, b: e, r, exact: false, cylinder: None, cuboid: Some(half), reach: 0.0 }
+                (e, (0..3).filter(|&i| i != k).map(|i| half[i] * half[i]).sum::<f64>().sqrt(), false)
             }
-            ShapeKind::Cylinder { radius, half_length } => {
-                let e = Vec3::new(0.0, half_length, 0.0);
-                Self {
-                    a: -e,
-                    b: e,
-                    r: radius,
-                    exact: false,
-                    cylinder: Some((radius, half_length)),
-                    cuboid: None,
-                    reach: 0.0,
-                }
-            }
-            ShapeKind::Capsule { radius, half_length } => {
-                let e = Vec3::new(0.0, 0.0, half_length);
-                Self { a: -e, b: e, r: radius, exact: true, cylinder: None, cuboid: None, reach: 0.0 }
-            }
-            ShapeKind::Sphere { radius } => Self {
-                a: Vec3::zeros(),
-                b: Vec3::zeros(),
-                r: radius,
-                exact: true,
-                cylinder: None,
-                cuboid: None,
-                reach: 0.0,
-            },
+            ShapeKind::Cylinder { radius, half_length } => (Vec3::new(0.0, half_length, 0.0), radius, false),
+            ShapeKind::Capsule { radius, half_length } => (Vec3::new(0.0, 0.0, half_length), radius, true),
+            ShapeKind::Sphere { radius } => (Vec3::zeros(), radius, true),
         };
-        h.reach = 0.5 * (h.b - h.a).norm() + h.r;
-        h
+        let cylinder = match *kind {
+            ShapeKind::Cylinder { radius, half_length } => Some((radius, half_length)),
+            _ => None,
+        };
+        let cuboid = match *kind {
+            ShapeKind::Box { half } => Some(half),
+            _ => None,
+        };
+        Self { a: -e, b: e, r, exact, cylinder, cuboid, reach: e.norm() + r }
     }
 }
 
@@ -543,10 +528,10 @@ impl CollisionWorld {
             let world = o.pose * fix;
             let pose = pose_to_parry(&world);
             let hull = Hull::of(&o.kind);
-            let aabb = hull.world_aabb(&world, 0.0);
+            let (aabb, hull_a, hull_b) = hull.place(&world, 0.0);
             entries.push(ObstacleEntry {
-                hull_a: (world * nalgebra::Point3::from(hull.a)).coords,
-                hull_b: (world * nalgebra::Point3::from(hull.b)).coords,
+                hull_a,
+                hull_b,
                 hull,
                 inverse: world.inverse(),
                 name: Arc::from(o.name.as_str()),
