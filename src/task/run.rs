@@ -787,6 +787,12 @@ fn log_event(report: &mut RunReport, e: Event, verbose: bool) {
     report.events.push(e);
 }
 
+/// Puts the planning time of `m` and the planner that found it on its event `e`.
+fn planned(e: &mut Event, m: &PlannedMotion) {
+    e.planning_ms = Some(m.planning_ms);
+    e.planner = m.planner.map(|k| k.as_str().to_string());
+}
+
 /// Plans the throw of `job`'s object, held in the hand, from `q` and starts it. With no path
 /// the hand lets the object go where it is, and the target's outcome is a planning failure.
 #[allow(clippy::too_many_arguments)]
@@ -812,8 +818,7 @@ fn start_throw(
     match plan {
         Ok(p) => {
             let mut e = Event::new(t, TaskState::ToThrow, Some(job.target.id), "to the throw point");
-            e.planning_ms = Some(p.planning_ms);
-            e.planner = p.planner.map(|k| k.as_str().to_string());
+            planned(&mut e, &p);
             log_event(report, e, verbose);
             report.plans.push(executed("throw", Some(job.target.id), t, p.trajectory.as_ref()));
             *current = Some(job);
@@ -911,8 +916,7 @@ fn start_zero(
         }
     };
     let mut e = Event::new(t, TaskState::ToZero, None, "nothing left; back to the zero pose");
-    e.planning_ms = Some(p.planning_ms);
-    e.planner = p.planner.map(|k| k.as_str().to_string());
+    planned(&mut e, &p);
     log_event(report, e, verbose);
     report.plans.push(executed("zero", None, t, p.trajectory.as_ref()));
     Some(Phase::Following { follower: Follower::new(p.trajectory), then: Next::Idle, state: TaskState::ToZero })
@@ -946,8 +950,7 @@ fn start_job(
                 None => "to the grasp pose".to_string(),
             };
             let mut e = Event::new(t, TaskState::ToGrasp, Some(job.target.id), what);
-            e.planning_ms = Some(to_pre.planning_ms);
-            e.planner = to_pre.planner.map(|k| k.as_str().to_string());
+            planned(&mut e, &to_pre);
             e.grasp_point = Some([grasp_point.x, grasp_point.y, grasp_point.z]);
             log_event(report, e, verbose);
             report.plans.push(executed("grasp", Some(job.target.id), t, to_pre.trajectory.as_ref()));

@@ -221,18 +221,10 @@ impl Scorer {
             rec.detection_error_m = o.detection_error_m;
             rec.tcp_error_grasp_m = o.tcp_error_grasp_m;
             rec.tcp_error_throw_m = o.tcp_error_throw_m;
-            rec.planning_ms = report
-                .events
-                .iter()
-                .filter(|e| e.target.is_some_and(|t| o.targets.contains(&t)))
-                .filter_map(|e| e.planning_ms)
-                .collect();
-            rec.planners = report
-                .events
-                .iter()
-                .filter(|e| e.target.is_some_and(|t| o.targets.contains(&t)))
-                .filter_map(|e| e.planner.clone())
-                .collect();
+            for e in report.events.iter().filter(|e| e.target.is_some_and(|t| o.targets.contains(&t))) {
+                rec.planning_ms.extend(e.planning_ms);
+                rec.planners.extend(e.planner.clone());
+            }
             if !rec.in_bin {
                 let pipeline = report
                     .target_outcomes
