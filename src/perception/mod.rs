@@ -945,18 +945,19 @@ pub(crate) mod tests {
                 n += usize::from(want);
             }
             assert!(n > 1000 && n < w * h / 2, "{n} pixels in the search region");
+            // pixel (u, v) or one of its 8 neighbours is in the region
+            let near = |u: usize, v: usize| {
+                (v.saturating_sub(1)..=(v + 1).min(h - 1))
+                    .any(|y| (u.saturating_sub(1)..=(u + 1).min(w - 1)).any(|x| g.roi[y * w + x]))
+            };
             for v in 0..h {
                 for u in 0..w {
-                    let near = (v.saturating_sub(1)..=(v + 1).min(h - 1))
-                        .any(|y| (u.saturating_sub(1)..=(u + 1).min(w - 1)).any(|x| g.roi[y * w + x]));
-                    assert!(!near || g.readable(v * w + u), "({u}, {v}) is next to the region but not read");
+                    assert!(!near(u, v) || g.readable(v * w + u), "({u}, {v}) is next to the region but not read");
                 }
                 // and no wider than that: each end of a span is next to a region pixel
                 let (lo, hi) = g.read_spans[v];
                 for u in [lo, hi.saturating_sub(1)].into_iter().filter(|_| lo < hi) {
-                    let near = (v.saturating_sub(1)..=(v + 1).min(h - 1))
-                        .any(|y| (u.saturating_sub(1)..=(u + 1).min(w - 1)).any(|x| g.roi[y * w + x]));
-                    assert!(near, "row {v}: span {lo}..{hi} ends at {u}, away from the region");
+                    assert!(near(u, v), "row {v}: span {lo}..{hi} ends at {u}, away from the region");
                 }
             }
         }
