@@ -111,6 +111,11 @@ pub struct Component {
     pub fit_rms_m: f64,
     /// Touches ignored pixels, something above its top, or the image border.
     pub occluded: bool,
+    /// Its visible points as an upright solid on the table (every component of at least
+    /// `min_area_px`, whatever its status; `None` for smaller ones).
+    pub footprint: Option<super::Footprint>,
+    /// The track id of the target it became (status `Target`).
+    pub track_id: Option<u64>,
 }
 
 /// The detector's output for one frame.

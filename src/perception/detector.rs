@@ -211,8 +211,13 @@ impl Detector {
             status: ComponentStatus::Target,
             confidence: 0.0,
             fit_rms_m: 0.0,
-            occluded: false,
+            occluded: c.touches_ignored || c.touches_border,
+            footprint: None,
+            track_id: None,
         };
+        if c.pixels.len() >= p.min_area_px {
+            comp.footprint = super::Footprint::of(c, input.frame, &self.geom, &self.table);
+        }
         if c.pixels.len() < p.min_area_px || c.pixels.len() > p.max_area_px {
             comp.status = ComponentStatus::Area;
             return comp;
@@ -242,6 +247,7 @@ impl Detector {
                     let tracks = &mut self.tracks;
                     let t =
                         Target::from_fit(&fit, c, &self.table, score, |centre| tracks.assign(centre, p.track_match_m));
+                    comp.track_id = Some(t.track_id);
                     work.out.targets.push(t);
                 }
             }

@@ -13,6 +13,7 @@
 pub mod background;
 mod detections;
 mod detector;
+pub mod footprint;
 pub mod geometry;
 pub mod grasp_point;
 pub mod mask;
@@ -29,6 +30,7 @@ pub(crate) mod tests;
 pub use background::{Background, TablePlane};
 pub use detections::{Component, ComponentStatus, DebugImages, Detections, ObjectKind, PixelBox, Target};
 pub use detector::Detector;
+pub use footprint::Footprint;
 pub use grasp_point::{GraspFace, left_face};
 pub use mask::Mask;
 pub use outline::TopOutline;

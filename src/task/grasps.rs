@@ -220,7 +220,10 @@ pub fn lift_height(carried: &TargetInfo, others: &[TargetInfo], min_dz: f64) -> 
 
 /// Name of a detected object's obstacle in the planner's world.
 pub(super) fn obstacle_name(id: usize) -> String {
-    format!("object_{id}")
+    match id.checked_sub(super::machine::REGION_ID_BASE) {
+        Some(k) => format!("unrecognised_{k}"),
+        None => format!("object_{id}"),
+    }
 }
 
 /// The detector's estimate of an object as an obstacle.

@@ -31,6 +31,26 @@ pub struct TargetInfo {
     /// See `base_centre`.
     pub yaw: f64,
 }
+/// Something the camera sees standing on the table, other than the robot: an object not yet
+/// stable or partly hidden, a target, a person's hand. The planner keeps clear of it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeenRegion {
+    /// Its visible points as an upright solid on the table.
+    pub footprint: crate::perception::Footprint,
+    /// The detector's track, when it is a stable target.
+    pub track: Option<u64>,
+    /// Changing against the reference frame (eq. 5).
+    pub moving: bool,
+    /// When it was last seen (not hidden by the robot), s.
+    pub seen_s: f64,
+}
+
+/// A region lower than this above the table is not an obstacle (the detector's own lower
+/// bound for an object's top is twice as high), m.
+const MIN_REGION_HEIGHT_M: f64 = 0.015;
+/// Two regions whose rectangles come within this of each other are of the same thing, m.
+const SAME_REGION_M: f64 = 0.01;
+
 /// What one camera frame told.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FrameNews {
@@ -45,6 +65,9 @@ pub enum FrameNews {
         fresh: Vec<TargetInfo>,
         /// Something other than the robot moves in view.
         moving: bool,
+        /// Everything in view other than the robot and the background, with what the robot
+        /// hides now of what it saw before ([`Perception::regions`]).
+        regions: Vec<SeenRegion>,
     },
 }
 
@@ -58,6 +81,7 @@ pub struct Perception {
     reported: std::collections::BTreeSet<u64>,
     moving: bool,
     background_frames_seen: usize,
+    regions: Vec<SeenRegion>,
 }
 
 impl Perception {
@@ -71,6 +95,7 @@ impl Perception {
             reported: Default::default(),
             moving: false,
             background_frames_seen: 0,
+            regions: Vec::new(),
         }
     }
 
@@ -105,7 +130,7 @@ impl Perception {
             };
             let mask = robot_mask(robot, &view);
             let fresh = self.observe(frame, t, &mask, prof);
-            FrameNews::Seen { fresh, moving: self.moving }
+            FrameNews::Seen { fresh, moving: self.moving, regions: self.regions.clone() }
         };
         prof.detect_s += t0.elapsed().as_secs_f64() - (prof.noise_s - noise_before);
         Ok(news)
@@ -159,6 +184,7 @@ impl Perception {
         self.moving = false;
         let Ok(d) = det.process(&noisy, t, Some(ignore)) else { return Vec::new() };
         self.moving = d.components.iter().any(|c| c.status == crate::perception::ComponentStatus::Moving);
+        self.regions = remember_regions(&self.regions, &d.components, t, |p| hidden(&self.calib, ignore, p));
         let mut out = Vec::new();
         if self.moving {
             return out;
@@ -194,10 +220,75 @@ impl Perception {
         self.moving
     }
 
+    /// Everything in view other than the robot and the background, as of the last frame: each
+    /// foreground component of object size at least [`MIN_REGION_HEIGHT_M`] high, and each one
+    /// seen before that the robot now hides (kept until its place is seen empty). A component
+    /// that touches the robot's pixels is taken as it was last seen clear of the robot, and
+    /// not at all when it never was: alone it may be a fringe of the robot's own outline.
+    pub fn regions(&self) -> &[SeenRegion] {
+        &self.regions
+    }
+
     /// Forgets a target, so the object is reported again once it is still.
     pub fn forget(&mut self, id: usize) {
         self.reported.remove(&(id as u64));
     }
+}
+
+/// The regions of a frame at time `t` with components `comps`, from those of the frame before
+/// (`before`); `hidden` tells whether the robot hides a base-frame point from the camera.
+fn remember_regions(
+    before: &[SeenRegion],
+    comps: &[crate::perception::Component],
+    t: f64,
+    hidden: impl Fn(&Vec3) -> bool,
+) -> Vec<SeenRegion> {
+    use crate::perception::{ComponentStatus, Footprint};
+    let meets = |a: &Footprint, b: &Footprint| {
+        a.samples(4).iter().any(|p| b.contains_xy(p[0], p[1], SAME_REGION_M))
+            || b.samples(4).iter().any(|p| a.contains_xy(p[0], p[1], SAME_REGION_M))
+    };
+    let mut out: Vec<SeenRegion> = Vec::new();
+    let mut kept = vec![false; before.len()];
+    for c in comps {
+        let Some(f) = c.footprint.filter(|f| f.height >= MIN_REGION_HEIGHT_M) else { continue };
+        let moving = c.status == ComponentStatus::Moving;
+        let earlier: Vec<usize> = (0..before.len()).filter(|&i| meets(&before[i].footprint, &f)).collect();
+        if !c.occluded {
+            earlier.iter().for_each(|&i| kept[i] = true);
+            out.push(SeenRegion { footprint: f, track: c.track_id, moving, seen_s: t });
+            continue;
+        }
+        // touching the robot: what was seen of it clear of the robot stands for it (the robot
+        // hides part of it, and its fringe may join it); never seen clear: ignored
+        for &i in &earlier {
+            if !kept[i] {
+                kept[i] = true;
+                out.push(SeenRegion { moving, ..before[i] });
+            }
+        }
+    }
+    // what was seen before and is not seen now: kept while the robot hides its place
+    for (r, _) in before.iter().zip(&kept).filter(|(_, k)| !**k) {
+        let f = r.footprint;
+        let top = |p: &[f64; 2]| Vec3::new(p[0], p[1], f.centre[2] + f.height);
+        if f.samples(3).iter().any(|p| hidden(&top(p))) {
+            out.push(*r);
+        }
+    }
+    out
+}
+
+/// True when the robot's pixels in `mask` hide the base-frame point `p` from the camera.
+fn hidden(calib: &CameraCalibration, mask: &crate::perception::Mask, p: &Vec3) -> bool {
+    let Some((u, v)) = calib.intrinsics.project(&calib.to_camera(p)) else {
+        return false;
+    };
+    let (u, v) = (u.round(), v.round());
+    if u < 0.0 || v < 0.0 || u as usize >= mask.width || v as usize >= mask.height {
+        return false;
+    }
+    mask.data[v as usize * mask.width + u as usize]
 }
 
 fn target_info(t: &crate::perception::Target) -> TargetInfo {

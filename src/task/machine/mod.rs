@@ -8,7 +8,7 @@
 use super::log::ExecutedPlan;
 use super::motion::{GraspMotion, Motion, PlanFailure, PlannedMotion};
 use super::outcome::{Event, FailureStage, Milestone, TaskState};
-use super::perceive::{FrameNews, TargetInfo};
+use super::perceive::{FrameNews, SeenRegion, TargetInfo};
 use crate::control::{Follower, HandController, HandPhase, JointTrajectory};
 use crate::kinematics::{HandConfig, LinkShape};
 use crate::math::{JointVector, Pose, Vec3};
@@ -51,6 +51,23 @@ const AT_ZERO_RAD: f64 = 0.02;
 const NEAR_M: f64 = 0.06;
 /// Most times a target blocked by its neighbours waits for the others to be cleared.
 const MAX_DEFERRALS: usize = 2;
+/// A plan that fails beside something seen but not yet recognised (an object being set down,
+/// one the arm hid, a hand) is tried again after this long, s ...
+const REGION_RETRY_S: f64 = 1.0;
+/// ... for at most this long; then it fails as any other plan does, s.
+const MAX_REGION_WAIT_S: f64 = 12.0;
+/// A region counts as a known target's when this share of its rectangle's grid lies within
+/// the target's estimated footprint grown by [`EXPLAINED_GROW_M`].
+const EXPLAINED_SHARE: f64 = 0.8;
+/// See [`EXPLAINED_SHARE`], m.
+const EXPLAINED_GROW_M: f64 = 0.03;
+/// A region this close to a plan's target (base centres, m) or moving may be what blocks it.
+const REGION_NEAR_M: f64 = 0.45;
+/// A region whose rectangle moved or grew by less than this since the path ahead was checked
+/// against it is not checked again, m.
+const RECHECK_REGION_M: f64 = 0.01;
+/// Ids of the regions' obstacles in the planner's world start here (detector ids are small).
+pub const REGION_ID_BASE: usize = 1_000_000;
 
 /// What the world reports at one physics step, before it is taken.
 pub struct Percept<'a> {
@@ -106,9 +123,30 @@ pub enum Command {
 enum Phase {
     Background,
     Idle,
-    Following { follower: Follower, then: Next, state: TaskState },
-    Closing { since: f64 },
-    Releasing { since: f64 },
+    Following {
+        follower: Follower,
+        then: Next,
+        state: TaskState,
+    },
+    Closing {
+        since: f64,
+    },
+    Releasing {
+        since: f64,
+    },
+    /// A throw or the way home that found no plan beside something not yet recognised: tried
+    /// again at `retry_at`; the wait began at `since`.
+    Waiting {
+        retry: Retry,
+        retry_at: f64,
+        since: f64,
+    },
+}
+
+/// What a [`Phase::Waiting`] tries again.
+enum Retry {
+    Throw(Job),
+    Zero,
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -129,11 +167,23 @@ struct Job {
     grasp_point: Option<Vec3>,
     /// Times this target was put back in the queue because a neighbour blocked every grasp.
     deferred: usize,
+    /// Not planned again before this time (a wait for something not yet recognised), s.
+    retry_at: f64,
+    /// When the first wait for something not yet recognised began, s.
+    waiting_since: Option<f64>,
 }
 
 impl Job {
     fn new(target: TargetInfo, attempts: usize) -> Self {
-        Self { target, attempts, approach: None, grasp_point: None, deferred: 0 }
+        Self {
+            target,
+            attempts,
+            approach: None,
+            grasp_point: None,
+            deferred: 0,
+            retry_at: f64::NEG_INFINITY,
+            waiting_since: None,
+        }
     }
 
     /// The grasp point the hand is sent to.
@@ -180,6 +230,12 @@ pub struct Machine {
     last_moving_t: f64,
     /// The motion under way meets an object seen after it was planned: stop, then plan again.
     replan: bool,
+    /// What the camera sees on the table, as of the last frame.
+    regions: Vec<SeenRegion>,
+    /// The regions the motion under way was checked against since it was planned.
+    checked: Vec<crate::perception::Footprint>,
+    /// While a [`Phase::Waiting`] is tried again: when its wait began.
+    wait_began: Option<f64>,
     holding: bool,
     tracking_max: f64,
     plan_s: f64,
@@ -201,6 +257,9 @@ impl Machine {
             idle_since: 0.0,
             last_moving_t: f64::NEG_INFINITY,
             replan: false,
+            regions: Vec::new(),
+            checked: Vec::new(),
+            wait_began: None,
             holding: false,
             tracking_max: 0.0,
             plan_s: 0.0,
@@ -216,6 +275,8 @@ impl Machine {
             Phase::Following { state, .. } => *state,
             Phase::Closing { .. } => TaskState::Closing,
             Phase::Releasing { .. } => TaskState::Releasing,
+            Phase::Waiting { retry: Retry::Throw(_), .. } => TaskState::Lifting,
+            Phase::Waiting { retry: Retry::Zero, .. } => TaskState::Idle,
         }
     }
 
@@ -273,6 +334,13 @@ impl Machine {
                 let since = *since;
                 if p.t - since > RELEASE_S { self.next_job_or_home(p) } else { None }
             }
+            Phase::Waiting { retry_at, .. } => {
+                if p.t >= *retry_at {
+                    self.retry(p)
+                } else {
+                    None
+                }
+            }
         };
         if let Some(phase) = next {
             self.phase = phase;
@@ -293,13 +361,17 @@ impl Machine {
                 self.phase = Phase::Idle;
                 self.idle_since = t;
             }
-            FrameNews::Seen { fresh, moving } => {
+            FrameNews::Seen { fresh, moving, regions } => {
                 if *moving {
                     self.last_moving_t = t;
                 }
                 let hand = HandConfig { spread: p.hand_state.spread, proximal: p.hand_state.proximal };
                 for target in fresh {
                     self.on_new_target(target, t, hand);
+                }
+                self.regions.clone_from(regions);
+                if !*moving {
+                    self.check_regions_ahead(t, hand, &p.q);
                 }
             }
         }
@@ -337,8 +409,12 @@ impl Machine {
     }
 
     fn on_idle(&mut self, p: &Percept) -> Option<Phase> {
-        if let Some(job) = self.queue.pop_front() {
+        if let Some(k) = self.queue.iter().position(|j| j.retry_at <= p.t) {
+            let job = self.queue.remove(k)?;
             return Some(self.start_job(job, p));
+        }
+        if !self.queue.is_empty() {
+            return None; // each waits for something not yet recognised
         }
         if p.t - self.idle_since > IDLE_BEFORE_END_S && p.t > p.person_done_s + PERSON_GONE_AFTER_S {
             // the last job was skipped where the arm stood (after a throw): home first
@@ -439,6 +515,7 @@ impl Machine {
         else {
             return Phase::Idle;
         };
+        self.checked.clear();
         let e = Event::new(p.t, TaskState::Approach, Some(target), "final approach");
         self.out.push(Command::Log(e, Some(Milestone::StartApproach { target, grasp_point })));
         self.out.push(Command::Executed(executed("grasp", Some(target), p.t, a.trajectory.as_ref())));
@@ -464,7 +541,9 @@ impl Machine {
         }
         let t0 = Instant::now();
         let lifted = self.carried.as_ref().or(self.current.as_ref().map(|j| &j.target));
-        let lift = self.motion.plan_lift(&p.q, LIFT_M, lifted, &self.ledger.known);
+        let obstacles = self.obstacles(None, p);
+        self.checked.clear();
+        let lift = self.motion.plan_lift(&p.q, LIFT_M, lifted, &obstacles);
         self.plan_s += t0.elapsed().as_secs_f64();
         match lift {
             Ok(m) => {
@@ -536,9 +615,88 @@ impl Machine {
 
     /// The next waiting target, or back to the zero pose (`None`: no path home, the run stops).
     fn next_job_or_home(&mut self, p: &Percept) -> Option<Phase> {
-        match self.queue.pop_front() {
+        match self.queue.iter().position(|j| j.retry_at <= p.t).and_then(|k| self.queue.remove(k)) {
             Some(job) => Some(self.start_job(job, p)),
+            None if !self.queue.is_empty() => Some(Phase::Idle),
             None => self.start_zero(p),
+        }
+    }
+
+    /// A [`Phase::Waiting`] that is due: the throw or the way home planned again.
+    fn retry(&mut self, p: &Percept) -> Option<Phase> {
+        let Phase::Waiting { retry, since, .. } = std::mem::replace(&mut self.phase, Phase::Idle) else {
+            return None;
+        };
+        self.wait_began = Some(since);
+        let next = match retry {
+            Retry::Throw(job) => Some(self.start_throw(job, p)),
+            Retry::Zero => self.start_zero(p),
+        };
+        self.wait_began = None;
+        next.or(Some(Phase::Idle))
+    }
+
+    /// The known targets other than `id` and what the camera sees that none of the known
+    /// targets explains (each as a box: its region's solid): the obstacles of a plan.
+    ///
+    /// A region the robot stands in now (the arm at `p`'s joints, its hand, what it carries) is
+    /// left out: it is not solid where the robot is (the space under an arm or hand reaching
+    /// over it, or the robot's own fringe), and a plan could not start in it.
+    fn obstacles(&self, id: Option<usize>, p: &Percept) -> Vec<TargetInfo> {
+        let mut out: Vec<TargetInfo> = self.ledger.known.iter().filter(|k| Some(k.id) != id).cloned().collect();
+        let hand = HandConfig { spread: p.hand_state.spread, proximal: p.hand_state.proximal };
+        let regions = self.unexplained().map(|(k, r)| region_target(k, r));
+        out.extend(regions.filter(|r| !self.robot_in(&p.q, hand, r)));
+        out
+    }
+
+    /// True when the robot at `q` with the hand at `hand` (and what it carries) meets `region`.
+    fn robot_in(&self, q: &JointVector, hand: HandConfig, region: &TargetInfo) -> bool {
+        self.motion.path_meets(&[*q], hand, region, self.carried.as_ref(), 0.0).is_some()
+    }
+
+    /// The regions no known target (nor the object in hand) explains, with their index.
+    fn unexplained(&self) -> impl Iterator<Item = (usize, &SeenRegion)> + '_ {
+        let known: Vec<&TargetInfo> = self.ledger.known.iter().chain(self.carried.iter()).collect();
+        self.regions.iter().enumerate().filter(move |(_, r)| !known.iter().any(|t| explains(t, r)))
+    }
+
+    /// True when something not yet recognised is near `near` (base frame) or moving: what may
+    /// have made a plan there fail, so that waiting may help.
+    fn unrecognised_near(&self, near: Option<&Vec3>) -> bool {
+        self.unexplained().any(|(_, r)| {
+            let c = Vec3::new(r.footprint.centre[0], r.footprint.centre[1], 0.0);
+            r.moving || near.is_none_or(|n| (n.xy() - c.xy()).norm() < REGION_NEAR_M)
+        })
+    }
+
+    /// On a still frame during a watched motion: the regions not yet checked against the path
+    /// ahead (new ones, or ones that moved or grew) are; one that the path meets stops it.
+    fn check_regions_ahead(&mut self, t: f64, hand: HandConfig, q: &JointVector) {
+        if self.replan {
+            return;
+        }
+        let due: Vec<(usize, SeenRegion)> = self
+            .unexplained()
+            .filter(|(_, r)| !self.checked.iter().any(|c| same_footprint(c, &r.footprint)))
+            .map(|(k, r)| (k, *r))
+            .collect();
+        for (k, r) in due {
+            self.checked.push(r.footprint);
+            let region = region_target(k, &r);
+            if self.robot_in(q, hand, &region) {
+                continue; // see [`Self::obstacles`]
+            }
+            if let Some(why) = self.path_ahead_meets(hand, &region) {
+                let [x, y, _] = r.footprint.centre;
+                let what = format!(
+                    "the path ahead meets something not yet recognised at ({x:.3}, {y:.3}) m ({why}); stopping to plan again"
+                );
+                let e = Event::new(t, self.state(), self.current.as_ref().map(|j| j.target.id), what);
+                self.log(e);
+                self.replan = true;
+                return;
+            }
         }
     }
 
@@ -568,7 +726,8 @@ impl Machine {
     /// Plans the reach for `job` from where the arm stands and starts it; a target blocked by
     /// its neighbours waits while the others go first, one that cannot be reached is skipped.
     fn start_job(&mut self, mut job: Job, p: &Percept) -> Phase {
-        let others = others_than(&self.ledger.known, job.target.id);
+        let others = self.obstacles(Some(job.target.id), p);
+        self.checked.clear();
         let t0 = Instant::now();
         let plan = self.motion.plan_grasp(&p.q, &job.target, &others);
         self.plan_s += t0.elapsed().as_secs_f64();
@@ -595,6 +754,20 @@ impl Machine {
                 let follower = Follower::new(to_pre.trajectory);
                 self.current = Some(job);
                 Phase::Following { follower, then: Next::Approach, state: TaskState::ToGrasp }
+            }
+            Err(PlanFailure::Blocked(r) | PlanFailure::NoPath(r))
+                if self.may_wait(job.waiting_since, t, Some(&job.target.base_centre)) =>
+            {
+                if job.waiting_since.is_none() {
+                    let what = format!("no grasp beside something not yet recognised ({r}); waiting");
+                    let mut e = Event::new(t, TaskState::Idle, Some(id), what);
+                    e.rejected = self.motion.rejected().to_vec();
+                    self.log(e);
+                }
+                job.waiting_since.get_or_insert(t);
+                job.retry_at = t + REGION_RETRY_S;
+                self.queue.push_back(job);
+                Phase::Idle
             }
             Err(PlanFailure::Blocked(r)) if job.deferred < MAX_DEFERRALS && !self.queue.is_empty() => {
                 let what = format!("blocked by a neighbour ({r}); taking the others first");
@@ -626,7 +799,8 @@ impl Machine {
     fn start_throw(&mut self, job: Job, p: &Percept) -> Phase {
         let throw = Vec3::from(THROW_POINT);
         let id = job.target.id;
-        let others = others_than(&self.ledger.known, id);
+        let others = self.obstacles(Some(id), p);
+        self.checked.clear();
         let t0 = Instant::now();
         let plan = self.motion.plan_throw(&p.q, &job.target, &others, &throw);
         self.plan_s += t0.elapsed().as_secs_f64();
@@ -642,6 +816,15 @@ impl Machine {
                     then: Next::Release,
                     state: TaskState::ToThrow,
                 }
+            }
+            Err(f) if self.may_wait(self.wait_began, p.t, None) => {
+                if self.wait_began.is_none() {
+                    let what =
+                        format!("no throw path beside something not yet recognised: {}; waiting", failure_text(&f));
+                    self.log(Event::new(p.t, TaskState::Lifting, Some(id), what));
+                }
+                let since = self.wait_began.unwrap_or(p.t);
+                Phase::Waiting { retry: Retry::Throw(job), retry_at: p.t + REGION_RETRY_S, since }
             }
             Err(f) => {
                 let reason = failure_text(&f);
@@ -659,10 +842,20 @@ impl Machine {
     /// is none, the run stops (stage planning, with why) and `None` is returned.
     fn start_zero(&mut self, p: &Percept) -> Option<Phase> {
         let t0 = Instant::now();
-        let plan = self.motion.plan_zero(&p.q, &self.ledger.known);
+        self.checked.clear();
+        let plan = self.motion.plan_zero(&p.q, &self.obstacles(None, p));
         self.plan_s += t0.elapsed().as_secs_f64();
         let m = match plan {
             Ok(m) => m,
+            Err(f) if self.may_wait(self.wait_began, p.t, None) => {
+                if self.wait_began.is_none() {
+                    let what =
+                        format!("no path home beside something not yet recognised: {}; waiting", failure_text(&f));
+                    self.log(Event::new(p.t, TaskState::Idle, None, what));
+                }
+                let since = self.wait_began.unwrap_or(p.t);
+                return Some(Phase::Waiting { retry: Retry::Zero, retry_at: p.t + REGION_RETRY_S, since });
+            }
             Err(f) => {
                 let why = format!("no path back to the zero pose: {}", failure_text(&f));
                 self.out.push(Command::Stop(Some((FailureStage::Planning, why))));
@@ -710,9 +903,62 @@ fn follower_done(f: &Follower, p: &Percept) -> bool {
     err < SETTLE_RAD || p.t - end >= SETTLE_MAX_S
 }
 
-/// The known targets other than target `id`: the obstacles of a plan for it.
-fn others_than(known: &[TargetInfo], id: usize) -> Vec<TargetInfo> {
-    known.iter().filter(|k| k.id != id).cloned().collect()
+impl Machine {
+    /// True when a plan that failed may be tried again later: something not yet recognised is
+    /// near `near` (or anywhere, for `None`) or moving, and the wait that began at `since`
+    /// (none yet: `None`) is shorter than [`MAX_REGION_WAIT_S`] at `t`.
+    fn may_wait(&self, since: Option<f64>, t: f64, near: Option<&Vec3>) -> bool {
+        since.is_none_or(|s| t - s < MAX_REGION_WAIT_S) && self.unrecognised_near(near)
+    }
+}
+
+/// Region `k` as an obstacle for the planner: a box standing on the table, its solid.
+fn region_target(k: usize, r: &SeenRegion) -> TargetInfo {
+    let f = r.footprint;
+    let c = Vec3::new(f.centre[0], f.centre[1], f.centre[2]);
+    TargetInfo {
+        id: REGION_ID_BASE + k,
+        grasp_point: c,
+        normal: Vec3::x(),
+        shape: crate::math::ObjectShape::Box { size: [2.0 * f.half[0], 2.0 * f.half[1], f.height] },
+        base_centre: c,
+        yaw: f.yaw,
+    }
+}
+
+/// True when region `r` is target `t` as the detector saw it: its track, or
+/// [`EXPLAINED_SHARE`] of its rectangle within the target's footprint grown by
+/// [`EXPLAINED_GROW_M`].
+fn explains(t: &TargetInfo, r: &SeenRegion) -> bool {
+    if r.track == Some(t.id as u64) {
+        return true;
+    }
+    let (c, (s, co)) = (t.base_centre, t.yaw.sin_cos());
+    let half = match t.shape {
+        crate::math::ObjectShape::Box { size } => [size[0] / 2.0, size[1] / 2.0],
+        crate::math::ObjectShape::Cylinder { radius, .. } => [radius, radius],
+    };
+    let grid = r.footprint.samples(5);
+    let inside = grid
+        .iter()
+        .filter(|p| {
+            let (dx, dy) = (p[0] - c.x, p[1] - c.y);
+            (co * dx + s * dy).abs() <= half[0] + EXPLAINED_GROW_M
+                && (-s * dx + co * dy).abs() <= half[1] + EXPLAINED_GROW_M
+        })
+        .count();
+    inside as f64 >= EXPLAINED_SHARE * grid.len() as f64
+}
+
+/// True when footprints `a` and `b` differ by less than [`RECHECK_REGION_M`] (centre, size,
+/// height).
+fn same_footprint(a: &crate::perception::Footprint, b: &crate::perception::Footprint) -> bool {
+    let d = RECHECK_REGION_M;
+    (a.centre[0] - b.centre[0]).abs() < d
+        && (a.centre[1] - b.centre[1]).abs() < d
+        && (a.half[0] - b.half[0]).abs() < d
+        && (a.half[1] - b.half[1]).abs() < d
+        && (a.height - b.height).abs() < d
 }
 
 fn failure_text(f: &PlanFailure) -> String {

@@ -23,6 +23,8 @@ struct Rig {
     forgotten: Vec<usize>,
     stopped: bool,
     reference: Option<JointVector>,
+    /// What every frame shows besides the robot and the background.
+    regions: Vec<SeenRegion>,
 }
 
 impl Rig {
@@ -45,6 +47,7 @@ impl Rig {
             forgotten: Vec::new(),
             stopped: false,
             reference: None,
+            regions: Vec::new(),
         };
         rig.step(Some(FrameNews::BackgroundLearnt));
         assert_eq!(rig.machine.state(), TaskState::Idle);
@@ -99,15 +102,18 @@ impl Rig {
             if done(self) {
                 return true;
             }
-            let quiet =
-                self.steps.is_multiple_of(FRAME_EVERY).then(|| FrameNews::Seen { fresh: vec![], moving: false });
+            let quiet = self.steps.is_multiple_of(FRAME_EVERY).then(|| FrameNews::Seen {
+                fresh: vec![],
+                moving: false,
+                regions: self.regions.clone(),
+            });
             self.step(quiet);
         }
         done(self)
     }
 
     fn see(&mut self, target: &TargetInfo) {
-        self.step(Some(FrameNews::Seen { fresh: vec![target.clone()], moving: false }));
+        self.step(Some(FrameNews::Seen { fresh: vec![target.clone()], moving: false, regions: self.regions.clone() }));
     }
 
     fn said(&self, id: usize, what: &str) -> bool {
@@ -147,13 +153,17 @@ fn a_motion_holds_while_the_view_moves_and_goes_on_once_it_is_still() {
     // a person's hand moves in view for 2 s
     let until = rig.t + 2.0;
     while rig.t < until {
-        let moving = rig.steps.is_multiple_of(FRAME_EVERY).then(|| FrameNews::Seen { fresh: vec![], moving: true });
+        let moving = rig.steps.is_multiple_of(FRAME_EVERY).then(|| FrameNews::Seen {
+            fresh: vec![],
+            moving: true,
+            regions: vec![],
+        });
         rig.step(moving);
     }
     assert!(rig.said(1, "something moves in the workspace: holding"));
     // by now the reference has ramped down to a stop: it no longer changes
     let held = rig.reference.expect("a reference");
-    rig.step(Some(FrameNews::Seen { fresh: vec![], moving: true }));
+    rig.step(Some(FrameNews::Seen { fresh: vec![], moving: true, regions: vec![] }));
     assert_eq!(rig.reference, Some(held), "the arm holds while the view moves");
     assert_eq!(rig.machine.state(), TaskState::ToGrasp);
     // still again: after QUIET_S the motion goes on
@@ -186,4 +196,44 @@ fn a_failed_grasp_is_retried_once_from_a_re_detection_then_given_up() {
     let before = rig.events.len();
     rig.see(&can);
     assert_eq!(rig.events.len(), before, "a given-up object is not queued again");
+}
+
+/// Something seen standing on the table at (x, y): a 6 cm square, `height` high.
+fn region_at(x: f64, y: f64, height: f64) -> SeenRegion {
+    let footprint = crate::perception::Footprint { centre: [x, y, 0.59], half: [0.03, 0.03], yaw: 0.0, height };
+    SeenRegion { footprint, track: None, moving: false, seen_s: 0.0 }
+}
+
+#[test]
+fn something_set_down_in_the_path_ahead_stops_the_reach_which_is_planned_around_it() {
+    let mut rig = Rig::new();
+    rig.object_in_hand = true;
+    rig.see(&can_at(1, Vec3::new(-0.65, 0.0, 0.59)));
+    assert_eq!(rig.machine.state(), TaskState::ToGrasp);
+    rig.run_until(0.3, |_| false);
+    // something not yet recognised now stands where the hand comes in to the can's left face
+    rig.regions = vec![region_at(-0.52, 0.0, 0.25)];
+    assert!(rig.run_until(0.2, |r| r.said(1, "meets something not yet recognised")), "{:#?}", rig.events);
+    // the arm stops, and the reach is planned again with it in the world: around it or, where
+    // no grasp keeps clear of it, waiting for it to be recognised or to go
+    assert!(
+        rig.run_until(5.0, |r| r.events.iter().filter(|e| e.what.starts_with("to the grasp pose")).count() == 2
+            || r.said(1, "waiting")),
+        "{:#?}",
+        rig.events
+    );
+}
+
+#[test]
+fn a_region_that_is_a_known_target_is_not_an_obstacle_and_one_beside_it_is() {
+    let mut rig = Rig::new();
+    let can = can_at(1, Vec3::new(-0.65, 0.0, 0.59));
+    rig.see(&can);
+    let own = SeenRegion { track: Some(1), ..region_at(-0.65, 0.0, 0.23) };
+    let untracked_on_it = region_at(-0.655, 0.005, 0.22);
+    let beside = region_at(-0.65, 0.20, 0.20);
+    rig.regions = vec![own, untracked_on_it, beside];
+    rig.run_until(0.1, |_| false);
+    let unexplained: Vec<usize> = rig.machine.unexplained().map(|(k, _)| k).collect();
+    assert_eq!(unexplained, vec![2], "only the region beside the can is unrecognised");
 }
