@@ -108,6 +108,23 @@ pub(super) fn print_summary(s: &report::Summary) {
         mm(&s.tcp_error_throw_m)
     );
     println!("trials per minute: {:.2}; unexpected contacts: {}", s.trials_per_minute, s.unexpected_contacts);
+    let c = &s.contacts;
+    let by: Vec<String> = c.episodes_by_touched.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    println!(
+        "contact episodes by what was touched: {}; trials touching an object other than the one handled: {} ({:.1}%), moving one > 5 mm: {} (most {:.1} mm)",
+        if by.is_empty() { "none".to_string() } else { by.join(", ") },
+        c.trials_touching_others,
+        100.0 * c.trials_touching_others as f64 / s.n.max(1) as f64,
+        c.trials_moving_others,
+        c.max_other_moved_m * 1e3
+    );
+    if !s.causes.is_empty() {
+        let causes: Vec<String> = s.causes.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        println!("failed objects by cause: {}", causes.join(", "));
+    }
+    for c in s.failure_causes.iter().take(10) {
+        println!("  trial {} {}: {} ({})", c.trial, c.object, c.what, c.replay);
+    }
     if !s.motions_by_planner.is_empty() {
         println!("motions planned by the workspace / joint tree: {}", report::planner_counts(s));
     }

@@ -183,6 +183,11 @@ pub enum Milestone {
         /// Estimated grasp point.
         grasp_point: Vec3,
     },
+    /// The reach to a target's pre-grasp pose begins.
+    StartReach {
+        /// Target id.
+        target: usize,
+    },
     /// The final straight approach onto a target begins.
     StartApproach {
         /// Target id.

@@ -550,6 +550,7 @@ mod tests {
             planners: vec![],
             grasps: vec![],
             rejected: vec![],
+            cause: None,
         };
         TrialRecord {
             failure_stage: (!success).then_some(FailureStage::Grasp),

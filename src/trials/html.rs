@@ -450,6 +450,7 @@ mod tests {
             planners: vec![],
             grasps: vec![],
             rejected: vec![],
+            cause: None,
         }
     }
 

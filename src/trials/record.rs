@@ -48,6 +48,64 @@ pub struct ObjectRecord {
     /// taken (IK, collision with what, the approach, the closing, the lift).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub rejected: Vec<String>,
+    /// For an object not in the bin: the first thing in its history that made it fail (the
+    /// scorer's reading of the run: a knock, a slip, or the stage's own reason).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cause: Option<Cause>,
+}
+
+/// Why an object failed, as the scorer reads the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Cause {
+    /// The kind, for counting.
+    pub kind: CauseKind,
+    /// In words, with the time and what was being done.
+    pub what: String,
+}
+
+/// The kinds of [`Cause`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CauseKind {
+    /// The robot touched it and moved it (more than [`super::scoring::MOVED_M`]) before it failed.
+    Knocked,
+    /// It moved after it was seen standing still, with nothing of the robot touching it (the
+    /// person setting down another object against it, or it rolled or tipped).
+    Moved,
+    /// Lifted, then lost from the hand before the throw point.
+    Slipped,
+    /// Released above the bin but not in it.
+    ThrowMissed,
+    /// Never seen as a stable target.
+    NotDetected,
+    /// No grasp candidate could be reached or kept clear (the stage `unreachable`).
+    NoGrasp,
+    /// No path was found (the stage `planning`).
+    NoPath,
+    /// The hand closed on air or lost it in the lift.
+    GraspFailed,
+    /// Still on the table when the run ended.
+    Timeout,
+    /// The physics diverged.
+    Unstable,
+}
+
+impl CauseKind {
+    /// The name as the records write it.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Knocked => "knocked",
+            Self::Moved => "moved",
+            Self::Slipped => "slipped",
+            Self::ThrowMissed => "throw_missed",
+            Self::NotDetected => "not_detected",
+            Self::NoGrasp => "no_grasp",
+            Self::NoPath => "no_path",
+            Self::GraspFailed => "grasp_failed",
+            Self::Timeout => "timeout",
+            Self::Unstable => "unstable",
+        }
+    }
 }
 
 /// One trial.
@@ -136,4 +194,42 @@ pub struct UnexpectedContact {
     /// Episodes (a contact that starts again after a step without it is a new episode).
     #[serde(default)]
     pub episodes: usize,
+    /// What was touched.
+    #[serde(default)]
+    pub touched: Touched,
+    /// For an object: the most it was moved by these episodes (from where it stood when an
+    /// episode began to where it was up to [`super::scoring::SETTLE_S`] after it ended), m.
+    #[serde(default)]
+    pub moved_m: f64,
+}
+
+/// What an unexpected contact touched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Touched {
+    /// The object being grasped, where the hand may not touch it yet (before the final
+    /// approach) or with the arm.
+    Target,
+    /// Any other object: a neighbour, one being set down, one not yet seen.
+    Neighbour,
+    /// The table.
+    Table,
+    /// The bin.
+    Bin,
+    /// The floor or the arm's pedestal.
+    #[default]
+    Other,
+}
+
+impl Touched {
+    /// The name as the records write it.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Target => "target",
+            Self::Neighbour => "neighbour",
+            Self::Table => "table",
+            Self::Bin => "bin",
+            Self::Other => "other",
+        }
+    }
 }

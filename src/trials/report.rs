@@ -70,6 +70,36 @@ pub struct Notable {
     pub replay: String,
 }
 
+/// A failed object's cause, with the replay command of its trial.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CauseLine {
+    /// Trial index.
+    pub trial: u64,
+    /// Object name.
+    pub object: String,
+    /// Its stage.
+    pub stage: String,
+    /// The cause's kind.
+    pub kind: String,
+    /// The cause in words.
+    pub what: String,
+    /// Replay command.
+    pub replay: String,
+}
+
+/// How the robot touched what it did not mean to, over the trials.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct ContactSummary {
+    /// Contact episodes by what was touched (`target`, `neighbour`, `table`, `bin`, `other`).
+    pub episodes_by_touched: BTreeMap<String, usize>,
+    /// Trials with any robot contact on an object other than the one being handled.
+    pub trials_touching_others: usize,
+    /// Trials where such a contact moved the object more than 5 mm.
+    pub trials_moving_others: usize,
+    /// The most an object other than the one being handled was moved by a contact, m.
+    pub max_other_moved_m: f64,
+}
+
 /// The summary of a set of trials.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
@@ -110,6 +140,12 @@ pub struct Summary {
     pub mean_profile: crate::task::StageProfile,
     /// Unexpected arm/hand contacts over all trials.
     pub unexpected_contacts: usize,
+    /// The unexpected contacts split by what they touched.
+    pub contacts: ContactSummary,
+    /// Failed objects by the kind of their cause.
+    pub causes: BTreeMap<String, usize>,
+    /// Each failed object's cause.
+    pub failure_causes: Vec<CauseLine>,
     /// Trials per minute of wall clock (first start to last finish).
     pub trials_per_minute: f64,
     /// Failed trials (all) and the slowest ones.
@@ -135,11 +171,35 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
     let mut motions_by_planner: BTreeMap<String, usize> = BTreeMap::new();
     let mut mp = crate::task::StageProfile::default();
     let mut contacts = 0;
+    let mut split = ContactSummary::default();
+    let mut causes: BTreeMap<String, usize> = BTreeMap::new();
+    let mut failure_causes = Vec::new();
     for r in records {
         if !r.success {
             *failures_by_stage.entry(stage_name(&r.failure_stage)).or_insert(0) += 1;
         }
         contacts += r.unexpected_contacts;
+        let others: Vec<_> = r.contacts.iter().filter(|c| c.touched == super::record::Touched::Neighbour).collect();
+        for c in &r.contacts {
+            *split.episodes_by_touched.entry(c.touched.as_str().to_string()).or_insert(0) += c.episodes;
+        }
+        split.trials_touching_others += usize::from(!others.is_empty());
+        let moved = others.iter().map(|c| c.moved_m).fold(0.0, f64::max);
+        split.trials_moving_others += usize::from(moved > super::scoring::MOVED_M);
+        split.max_other_moved_m = split.max_other_moved_m.max(moved);
+        for o in r.objects.iter().filter(|o| !o.in_bin) {
+            if let Some(c) = &o.cause {
+                *causes.entry(c.kind.as_str().to_string()).or_insert(0) += 1;
+                failure_causes.push(CauseLine {
+                    trial: r.trial,
+                    object: o.name.clone(),
+                    stage: stage_name(&o.failure_stage),
+                    kind: c.kind.as_str().to_string(),
+                    what: c.what.clone(),
+                    replay: format!("kinect-grasp trials --replay {}{}", r.seed, replay_extra),
+                });
+            }
+        }
         wall.push(r.wall_time_s);
         if r.wall_time_s > 0.0 {
             rtf.push(r.sim_time_s / r.wall_time_s);
@@ -221,6 +281,9 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
         overhead_ratio: Percentiles::of(&overhead),
         mean_profile: mp,
         unexpected_contacts: contacts,
+        contacts: split,
+        causes,
+        failure_causes,
         trials_per_minute,
         failed,
         slowest,
@@ -287,7 +350,29 @@ pub fn to_markdown(s: &Summary) -> String {
         p.physics_s, p.render_s, p.noise_s, p.detect_s, p.plan_s, p.gif_s, p.other_s
     ));
     o.push_str(&format!("| unexpected contacts | {} |\n", s.unexpected_contacts));
+    let c = &s.contacts;
+    let by: Vec<String> = c.episodes_by_touched.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    o.push_str(&format!("| unexpected contact episodes by what was touched | {} |\n", by.join(", ")));
+    o.push_str(&format!(
+        "| trials touching an object other than the one handled / moving one > 5 mm | {} / {} (most moved {:.1} mm) |\n",
+        c.trials_touching_others,
+        c.trials_moving_others,
+        c.max_other_moved_m * 1e3
+    ));
     o.push_str(&format!("| trials per minute | {:.2} |\n", s.trials_per_minute));
+    if !s.failure_causes.is_empty() {
+        o.push_str("\n## Failure causes\n\n| cause | objects |\n|---|---|\n");
+        for (k, v) in &s.causes {
+            o.push_str(&format!("| {k} | {v} |\n"));
+        }
+        o.push('\n');
+        for c in &s.failure_causes {
+            o.push_str(&format!(
+                "- trial {} {} ({}, {}): {} — `{}`\n",
+                c.trial, c.object, c.stage, c.kind, c.what, c.replay
+            ));
+        }
+    }
     if !s.failed.is_empty() {
         o.push_str("\n## Failed trials\n\n");
         for f in &s.failed {
@@ -512,6 +597,7 @@ mod tests {
             planners: planners.iter().map(|s| s.to_string()).collect(),
             grasps: vec![],
             rejected: vec![],
+            cause: None,
         }
     }
 

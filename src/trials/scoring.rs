@@ -6,7 +6,7 @@
 //! narrow vertical end face (an end of its long horizontal axis) whose outward normal n has
 //! n·x ≥ 0 (ties: n·y > 0), at its centre.
 
-use super::record::{ObjectRecord, UnexpectedContact};
+use super::record::{Cause, CauseKind, ObjectRecord, Touched, UnexpectedContact};
 use crate::math::ObjectShape;
 use crate::math::{Pose, Vec3};
 use crate::sim::{GeomClass, Sim};
@@ -19,6 +19,36 @@ pub const BIN_INNER_X: (f64, f64) = (-0.905, -0.585);
 pub const BIN_INNER_Y: (f64, f64) = (0.425, 0.745);
 /// See [`BIN_INNER_X`].
 pub const BIN_RIM_Z: f64 = 0.10;
+
+/// An object moved farther than this counts as moved (knocked, or moved by something else), m.
+pub const MOVED_M: f64 = 0.005;
+/// How long after a contact ends the object's motion is still put down to it, s.
+pub const SETTLE_S: f64 = 1.0;
+/// A lifted object is lost when it comes back down within this of the table, m.
+const LOST_BELOW_M: f64 = 0.02;
+
+/// An unexpected touch of an object under way: where the object stood when it began.
+#[derive(Debug, Clone, Copy)]
+struct Touch {
+    from: Vec3,
+    last_t: f64,
+    /// Index into [`Scorer::unexpected`].
+    contact: usize,
+}
+
+/// What happened to one object, for its cause.
+#[derive(Debug, Clone, Default)]
+struct History {
+    touch: Option<Touch>,
+    /// The first touch that moved it: time, the robot part, how far (m), what was touched.
+    knocked: Option<(f64, String, f64)>,
+    /// Where it stood when it was last detected still (the reference for [`Self::moved`]).
+    still_at: Option<Vec3>,
+    /// The first time it moved with nothing of the robot touching it, and how far.
+    moved: Option<(f64, f64)>,
+    /// When it was lost from the hand after a lift.
+    lost_t: Option<f64>,
+}
 
 /// The true grasp point and outward face normal of an upright object at `pose`.
 pub fn true_grasp_point(shape: &ObjectShape, pose: &Pose) -> (Vec3, Vec3) {
@@ -76,6 +106,9 @@ pub struct Scorer {
     touch_allowed: Option<usize>,
     touch_allowed_until: f64,
     previous_pairs: BTreeSet<(usize, usize)>,
+    /// The object being handled (from the start of its reach to its release), by index.
+    handling: Option<usize>,
+    history: Vec<History>,
     /// Unexpected contacts, one entry per pair of robot part class and what it touched.
     pub unexpected: Vec<UnexpectedContact>,
     /// Number of unexpected contact episodes.
@@ -119,6 +152,8 @@ impl Scorer {
             touch_allowed: None,
             touch_allowed_until: f64::NEG_INFINITY,
             previous_pairs: BTreeSet::new(),
+            handling: None,
+            history: vec![History::default(); objects.len()],
             unexpected: vec![],
             unexpected_count: 0,
         }
@@ -198,6 +233,7 @@ impl Scorer {
                 planners: vec![],
                 grasps: vec![],
                 rejected: vec![],
+                cause: None,
             };
             if let Some(r) = &so.skip_reason {
                 rec.failure_stage = Some(F::Skipped);
@@ -252,12 +288,130 @@ impl Scorer {
                 } else {
                     (F::Timeout, "still on the table at the end".into())
                 };
+                rec.cause = Some(self.cause_of(k - 1, stage, &reason, report));
                 rec.failure_stage = Some(stage);
                 rec.reason = Some(reason);
             }
             out.push(rec);
         }
         out
+    }
+}
+
+impl Scorer {
+    /// The cause of object `k`'s failure at `stage` (for `reason`): the first knock or move
+    /// in its history, else a slip, else the stage's own reason.
+    fn cause_of(
+        &self,
+        k: usize,
+        stage: crate::task::FailureStage,
+        reason: &str,
+        report: &crate::task::RunReport,
+    ) -> Cause {
+        use crate::task::FailureStage as F;
+        let h = &self.history[k];
+        let doing = |t: f64| self.doing_at(t, report);
+        let knock = h.knocked.as_ref().map(|(t, robot, d)| {
+            let part = match robot.as_str() {
+                "Finger" => "the fingers",
+                "Palm" => "the palm",
+                _ => "the arm",
+            };
+            let what = format!("knocked by {part} at {t:.1} s (moved {:.0} mm){}", d * 1e3, doing(*t));
+            (*t, Cause { kind: CauseKind::Knocked, what })
+        });
+        let moved = h.moved.map(|(t, d)| {
+            let what = format!(
+                "moved {:.0} mm at {t:.1} s with nothing of the robot touching it (set down against, or it rolled){}",
+                d * 1e3,
+                doing(t)
+            );
+            (t, Cause { kind: CauseKind::Moved, what })
+        });
+        let first = match (knock, moved) {
+            (Some(a), Some(b)) => Some(if a.0 <= b.0 { a } else { b }),
+            (a, b) => a.or(b),
+        };
+        if let Some((_, c)) = first {
+            return c;
+        }
+        let (kind, what) = match stage {
+            F::Slip => {
+                let when = h.lost_t.map_or(String::new(), |t| format!(" at {t:.1} s{}", doing(t)));
+                (CauseKind::Slipped, format!("slipped from the hand{when}"))
+            }
+            F::ThrowMiss => (CauseKind::ThrowMissed, reason.to_string()),
+            F::Detection => (CauseKind::NotDetected, reason.to_string()),
+            F::Unreachable => (CauseKind::NoGrasp, format!("no candidate grasp: {reason}")),
+            F::Planning => (CauseKind::NoPath, reason.to_string()),
+            F::Grasp => (CauseKind::GraspFailed, reason.to_string()),
+            F::SimulationUnstable => (CauseKind::Unstable, reason.to_string()),
+            F::Timeout | F::Skipped | F::Crash => (CauseKind::Timeout, reason.to_string()),
+        };
+        Cause { kind, what }
+    }
+
+    /// What the robot was doing at time `t`, by the run's last event before it about a target:
+    /// ` while reaching for cookie_box_0`; empty when nothing was under way.
+    fn doing_at(&self, t: f64, report: &crate::task::RunReport) -> String {
+        use crate::task::TaskState as S;
+        let Some(e) = report.events.iter().take_while(|e| e.t <= t).filter(|e| e.target.is_some()).last() else {
+            return String::new();
+        };
+        let verb = match e.state {
+            S::ToGrasp => "reaching for",
+            S::Approach => "approaching",
+            S::Closing => "closing on",
+            S::Lifting => "lifting",
+            S::ToThrow => "carrying",
+            S::Releasing => "releasing",
+            S::Idle | S::Background | S::ToZero => return String::new(),
+        };
+        let name = e
+            .target
+            .and_then(|id| self.target_object.get(&id))
+            .and_then(|&k| self.names.get(k).cloned())
+            .unwrap_or_else(|| format!("target {}", e.target.unwrap_or(0)));
+        format!(" while {verb} {name}")
+    }
+
+    /// How far each object was moved by what touched it, or with nothing touching it; when a
+    /// lifted object in hand was lost.
+    fn follow_objects(&mut self, sim: &Sim, touching: &BTreeSet<usize>) {
+        let t = sim.time();
+        for k in 0..self.objects.len() {
+            let p = self.objects[k].position_now;
+            let lift = self.objects[k].max_lift_m;
+            let handled = Some(k) == self.handling;
+            let released = self.objects[k].released_over_bin;
+            let table_z = crate::task::scenario::TABLE_TOP_Z + self.objects[k].shape.height() / 2.0;
+            let h = &mut self.history[k];
+            if handled && lift > 0.05 && !released && h.lost_t.is_none() && p.z - table_z < LOST_BELOW_M {
+                h.lost_t = Some(t);
+            }
+            if let Some(tc) = h.touch {
+                let d = (p - tc.from).norm();
+                let u = &mut self.unexpected[tc.contact];
+                u.moved_m = u.moved_m.max(d);
+                if d > MOVED_M && h.knocked.is_none() && !handled {
+                    h.knocked = Some((tc.last_t, u.robot.clone(), d));
+                }
+                if t - tc.last_t > SETTLE_S && !touching.contains(&k) {
+                    h.touch = None;
+                    h.still_at = Some(p); // where the touch left it
+                }
+                continue;
+            }
+            if let Some(at) = h.still_at
+                && !handled
+                && h.moved.is_none()
+            {
+                let d = (p - at).norm();
+                if d > MOVED_M {
+                    h.moved = Some((t, d));
+                }
+            }
+        }
     }
 }
 
@@ -284,7 +438,8 @@ impl Observer for Scorer {
         let allowed_sim =
             if t <= self.touch_allowed_until { self.touch_allowed.map(|k| self.objects[k].sim_index) } else { None };
         let mut pairs = BTreeSet::new();
-        for (k, c) in sim.contact_classes().into_iter().enumerate() {
+        let mut touching: BTreeSet<usize> = BTreeSet::new();
+        for c in sim.contact_classes() {
             let (r, w) = match (c.0.side(), c.1.side()) {
                 (crate::sim::ContactSide::Robot, crate::sim::ContactSide::World) => (c.0, c.1),
                 (crate::sim::ContactSide::World, crate::sim::ContactSide::Robot) => (c.1, c.0),
@@ -300,28 +455,48 @@ impl Observer for Scorer {
             if w == GeomClass::Other {
                 continue; // the person's hand has no collisions; the camera housing is out of reach
             }
+            let object = match w {
+                GeomClass::Object(i) => self.objects.iter().position(|o| o.sim_index == i),
+                _ => None,
+            };
+            let touched = match (w, object) {
+                (_, Some(k)) if Some(k) == self.handling => Touched::Target,
+                (_, Some(_)) => Touched::Neighbour,
+                (GeomClass::Table, _) => Touched::Table,
+                (GeomClass::Bin, _) => Touched::Bin,
+                _ => Touched::Other,
+            };
             let key = (c.2, c.3);
             pairs.insert(key);
+            let robot = format!("{r:?}");
+            let other = match object {
+                Some(k) => self.names.get(k).cloned().unwrap_or_else(|| format!("{w:?}")),
+                None => format!("{w:?}"),
+            };
+            let entry = match self.unexpected.iter().position(|u| u.robot == robot && u.other == other) {
+                Some(e) => e,
+                None => {
+                    let u = UnexpectedContact { t, robot, other, episodes: 0, touched, moved_m: 0.0 };
+                    self.unexpected.push(u);
+                    self.unexpected.len() - 1
+                }
+            };
             if !self.previous_pairs.contains(&key) {
                 self.unexpected_count += 1;
-                let robot = format!("{r:?}");
-                let other = match w {
-                    GeomClass::Object(i) => self
-                        .objects
-                        .iter()
-                        .position(|o| o.sim_index == i)
-                        .and_then(|k| self.names.get(k).cloned())
-                        .unwrap_or_else(|| format!("{w:?}")),
-                    _ => format!("{w:?}"),
-                };
-                match self.unexpected.iter_mut().find(|u| u.robot == robot && u.other == other) {
-                    Some(u) => u.episodes += 1,
-                    None => self.unexpected.push(UnexpectedContact { t, robot, other, episodes: 1 }),
-                }
+                self.unexpected[entry].episodes += 1;
             }
-            let _ = k;
+            if let Some(k) = object {
+                touching.insert(k);
+                let h = &mut self.history[k];
+                let from = match h.touch {
+                    Some(tc) if t - tc.last_t <= SETTLE_S => tc.from,
+                    _ => sim.object_pose_truth(self.objects[k].sim_index).translation.vector,
+                };
+                h.touch = Some(Touch { from, last_t: t, contact: entry });
+            }
         }
         self.previous_pairs = pairs;
+        self.follow_objects(sim, &touching);
     }
 
     fn on_milestone(&mut self, sim: &Sim, m: &Milestone, event: &mut Event) {
@@ -336,7 +511,14 @@ impl Observer for Scorer {
                     }
                     event.detection_error_m = Some(d);
                     event.object = Some(sim.objects()[o.sim_index].name.clone());
+                    let h = &mut self.history[k];
+                    if h.touch.is_none() {
+                        h.still_at = Some(sim.object_pose_truth(self.objects[k].sim_index).translation.vector);
+                    }
                 }
+            }
+            Milestone::StartReach { target } => {
+                self.handling = self.target_object.get(&target).copied();
             }
             Milestone::StartApproach { target, .. } => {
                 self.touch_allowed = self.target_object.get(&target).copied();
@@ -362,6 +544,7 @@ impl Observer for Scorer {
                 }
                 // the hand may still touch the released object for a moment
                 self.touch_allowed_until = sim.time() + 1.5;
+                self.handling = None;
             }
         }
     }

@@ -29,6 +29,7 @@ fn object(name: &str, x: f64, y: f64, ok: bool) -> ObjectRecord {
         planners: vec!["workspace".into(), "workspace".into()],
         grasps: vec![],
         rejected: vec![],
+        cause: None,
     }
 }
 

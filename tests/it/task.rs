@@ -85,3 +85,38 @@ fn paper_scenario_places_every_object() {
     let scn = ScenarioFile::paper_experiment(1).resolve();
     assert!(scn.objects.iter().all(|o| o.skip_reason.is_none()));
 }
+
+/// An object set down in the arm's path while it reaches for another: the reach stops before
+/// it touches it and is planned again, and both objects end in the bin with no unexpected
+/// contact (tests/scenes/object_in_the_path.toml).
+#[test]
+fn an_object_set_down_in_the_arms_path_stops_the_reach_before_contact_and_both_are_cleared() {
+    let dir = std::env::temp_dir().join(format!("kg-in-path-{}", std::process::id()));
+    let scenario = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/object_in_the_path.toml");
+    let out = std::process::Command::new(bin())
+        .args(["clean", "--json", "--no-gif", "--scenario"])
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .expect("runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "exit {:?}: {stdout}{}", out.status, String::from_utf8_lossy(&out.stderr));
+    let events = std::fs::read_to_string(dir.join("events.jsonl")).expect("events.jsonl");
+    let events: Vec<serde_json::Value> = events.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    let what = |e: &serde_json::Value| e["what"].as_str().unwrap_or_default().to_string();
+    let t_of = |e: &serde_json::Value| e["t"].as_f64().unwrap_or(f64::NAN);
+    // the first reach stops for the box before the hand gets to the can
+    let stop = events.iter().find(|e| what(e).contains("stopping to plan again")).expect("the reach stops");
+    let first_close = events.iter().find(|e| what(e).contains("closing")).expect("a grasp");
+    assert!(
+        t_of(stop) < t_of(first_close),
+        "stopped at {} s, before the first grasp at {} s",
+        t_of(stop),
+        t_of(first_close)
+    );
+    let j: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or_default()).expect("json");
+    assert_eq!((j["objects"].as_u64(), j["in_bin"].as_u64()), (Some(2), Some(2)), "{j}");
+    assert_eq!(j["unexpected_contacts"], 0, "nothing touched that was not meant to be: {j}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -145,7 +145,7 @@ enum Phase {
 
 /// What a [`Phase::Waiting`] tries again.
 enum Retry {
-    Throw(Job),
+    Throw(Box<Job>),
     Zero,
 }
 
@@ -629,7 +629,7 @@ impl Machine {
         };
         self.wait_began = Some(since);
         let next = match retry {
-            Retry::Throw(job) => Some(self.start_throw(job, p)),
+            Retry::Throw(job) => Some(self.start_throw(*job, p)),
             Retry::Zero => self.start_zero(p),
         };
         self.wait_began = None;
@@ -747,7 +747,7 @@ impl Machine {
                 e.grasp_point = Some([grasp_point.x, grasp_point.y, grasp_point.z]);
                 e.grasp = Some(choice);
                 e.rejected = self.motion.rejected().to_vec();
-                self.log(e);
+                self.out.push(Command::Log(e, Some(Milestone::StartReach { target: id })));
                 self.out.push(Command::Executed(executed("grasp", Some(id), t, to_pre.trajectory.as_ref())));
                 job.approach = Some(approach);
                 job.grasp_point = Some(grasp_point);
@@ -824,7 +824,7 @@ impl Machine {
                     self.log(Event::new(p.t, TaskState::Lifting, Some(id), what));
                 }
                 let since = self.wait_began.unwrap_or(p.t);
-                Phase::Waiting { retry: Retry::Throw(job), retry_at: p.t + REGION_RETRY_S, since }
+                Phase::Waiting { retry: Retry::Throw(Box::new(job)), retry_at: p.t + REGION_RETRY_S, since }
             }
             Err(f) => {
                 let reason = failure_text(&f);
