@@ -1,6 +1,6 @@
 //! The person who brings the objects (paper §4: objects are placed by hand): a mocap hand enters
-//! the camera's view from the far side of the table, carries the object to its place, sets it
-//! down, lets go and withdraws. Deliveries are serialised (one person). Times in s, poses in the
+//! the camera's view from the far side of the table, carries the object over the table at its entry
+//! height, lowers it straight down to its place, sets it down, lets go and withdraws. Deliveries are serialised (one person). Times in s, poses in the
 //! base frame. The person holds the object through a weld (a person's grip), unlike the robot,
 //! whose grasp is friction only.
 
@@ -16,6 +16,11 @@ const START_Z: f64 = 1.05;
 const GRIP_ABOVE_TOP: f64 = 0.016;
 /// Phase durations, s: carry over, lower, let go, rise, withdraw.
 const CARRY: f64 = 2.0;
+/// The share of [`CARRY`] spent crossing over the table at the entry height; the rest is the
+/// descent straight down to just above the spot. A person lifts an object over what already
+/// stands on the table: a straight slant from the entry point would sweep the carried object
+/// through taller objects nearer the far edge (a trial's chips can was knocked over so).
+const CROSS: f64 = 0.65;
 const LOWER: f64 = 1.0;
 const LET_GO: f64 = 0.3;
 const RISE: f64 = 0.6;
@@ -160,8 +165,11 @@ impl Person {
                 sim.set_carried(d.object, true);
             }
             let tau = t - t0;
-            let p = if tau < CARRY {
-                lerp(&start, &above, tau / CARRY)
+            let over = Vec3::new(c.x, c.y, start.z);
+            let p = if tau < CROSS * CARRY {
+                lerp(&start, &over, tau / (CROSS * CARRY))
+            } else if tau < CARRY {
+                lerp(&over, &above, (tau - CROSS * CARRY) / ((1.0 - CROSS) * CARRY))
             } else if tau < CARRY + LOWER {
                 lerp(&above, &down, (tau - CARRY) / LOWER)
             } else if tau < CARRY + LOWER + LET_GO {

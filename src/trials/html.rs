@@ -348,7 +348,7 @@ fn failures_section(o: &mut String, page: &Page) {
         if let Some(e) = &r.error {
             let _ = writeln!(o, "<p>error: {}</p>", escape(e));
         }
-        o.push_str("<table><tr><th>object</th><th>x, y (m), yaw</th><th>outcome</th><th>why</th></tr>\n");
+        o.push_str("<table><tr><th>object</th><th>x, y (m), yaw</th><th>outcome</th><th>why</th><th>cause</th></tr>\n");
         let objs: Vec<Vec<String>> = r
             .objects
             .iter()
@@ -359,6 +359,7 @@ fn failures_section(o: &mut String, page: &Page) {
                     format!("{:.3}, {:.3}, {:.0}°", ob.x, ob.y, ob.yaw_deg),
                     outcome.to_string(),
                     ob.reason.clone().unwrap_or_default(),
+                    ob.cause.as_ref().map_or(String::new(), |c| format!("{}: {}", c.kind.as_str(), c.what)),
                 ]
             })
             .collect();
@@ -368,7 +369,18 @@ fn failures_section(o: &mut String, page: &Page) {
             let c: Vec<String> = r
                 .contacts
                 .iter()
-                .map(|c| format!("{} × {} at {:.1} s ({} episodes)", c.robot, c.other, c.t, c.episodes))
+                .map(|c| {
+                    let moved =
+                        if c.moved_m > 0.0 { format!(", moved it {:.1} mm", c.moved_m * 1e3) } else { String::new() };
+                    format!(
+                        "{} × {} ({}) at {:.1} s ({} episodes{moved})",
+                        c.robot,
+                        c.other,
+                        c.touched.as_str(),
+                        c.t,
+                        c.episodes
+                    )
+                })
                 .collect();
             let _ = writeln!(o, "<p>unexpected contacts: {}</p>", escape(&c.join("; ")));
         }

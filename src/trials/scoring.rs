@@ -402,11 +402,16 @@ impl Scorer {
                 }
                 continue;
             }
+            if handled {
+                // the hand is meant to move it; it is followed again from its next detection
+                h.still_at = None;
+                continue;
+            }
             if let Some(at) = h.still_at
-                && !handled
                 && h.moved.is_none()
             {
-                let d = (p - at).norm();
+                // across the table only: settling into the table is not a move
+                let d = (p - at).xy().norm();
                 if d > MOVED_M {
                     h.moved = Some((t, d));
                 }

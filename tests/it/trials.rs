@@ -181,7 +181,10 @@ fn batch_identity_is_kept(dir: &Path, a: &Path) {
 /// 0.04 rad from its stop and no straight lift exists; the box is let go, seen again, taken with
 /// a pre-shaped hand and thrown. Until the retry, this trial failed with "no lift path". (On
 /// another CPU the rendered frames may differ in their last bits and the trial take another
-/// course; then it must still succeed, and any failed lift must still be retried.)
+/// course; then it must still succeed, and any failed lift must still be retried. Since the
+/// closing fingers are checked against objects seen after the grasp was planned, this trial's
+/// first reach is stopped for the box set down beside the jar and re-planned, and it succeeds
+/// without a failed lift.)
 #[test]
 fn a_grasp_that_cannot_be_lifted_is_retried_from_a_re_detection() {
     let o = std::process::Command::new(bin())

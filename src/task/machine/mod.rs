@@ -884,7 +884,16 @@ impl Machine {
             path.extend(crate::control::sampled(a.trajectory.as_ref(), RECHECK_DT_S));
         }
         let carried = if *state == TaskState::ToThrow { self.carried.as_ref() } else { None };
-        self.motion.path_meets(&path, hand, object, carried, crate::collision::DEFAULT_MARGIN)
+        if let Some(hit) = self.motion.path_meets(&path, hand, object, carried, crate::collision::DEFAULT_MARGIN) {
+            return Some(hit);
+        }
+        // the fingers closing at the end of the approach must keep clear of it too
+        match (state, self.current.as_ref(), path.last()) {
+            (TaskState::ToGrasp | TaskState::Approach, Some(job), Some(end)) => {
+                self.motion.closing_meets_object(end, hand, &job.target, object)
+            }
+            _ => None,
+        }
     }
 }
 

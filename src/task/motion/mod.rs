@@ -124,38 +124,44 @@ const CLOSING_PAST_TOUCH_RAD: f64 = 0.15;
 /// errors are a few millimetres).
 const CLOSING_MARGIN_M: f64 = 0.003;
 
-/// Where the fingers, closing together from `from` with the arm at `q`, meet something other
-/// than `target` before they have closed on it ([`CLOSING_PAST_TOUCH_RAD`] past the angle at
-/// which the first finger touches it, as the motors' stall stops them there): the first pair
-/// found, or `None` when the sweep is clear. The hand's closing is not planned (it is the
-/// motors'), so a neighbour beside the target would otherwise be swept by the fingertips.
+/// Where the fingers, closing from `from` with the arm at `q`, meet something other than
+/// `target` before they have closed on it: the first pair found, or `None` when the sweep is
+/// clear. Each finger's motor closes it until that finger stalls on the target, whatever the
+/// others do, so each finger is swept on its own (the others where they start) until it touches
+/// the target and [`CLOSING_PAST_TOUCH_RAD`] on, or to the angle of a grasp on air. The hand's
+/// closing is not planned (it is the motors'), so a neighbour beside the target would otherwise
+/// be swept by the fingertips.
 fn closing_meets(
     world: &crate::collision::CollisionWorld,
     q: &JointVector,
     from: crate::kinematics::HandConfig,
     target: crate::collision::ObstacleId,
-) -> Option<String> {
+) -> Option<crate::collision::Collision> {
     // a finger closed past this is a grasp on air (the grasp check's own limit)
     let closed = crate::control::GraspParams::default().closed_on_air_angle;
-    let mut touched_at: Option<f64> = None;
-    let mut a = from.proximal[0];
-    while a <= closed + 1e-9 {
-        let hand = crate::kinematics::HandConfig { spread: from.spread, proximal: [a; 3] };
-        let mut cfg = crate::collision::CheckConfig::new(hand).with_margin(CLOSING_MARGIN_M);
-        cfg.grasp_target = Some(target);
-        if let Some(c) = world.check(q, &cfg) {
-            return Some(c.to_string());
-        }
-        if touched_at.is_none() {
-            let touch = crate::collision::CheckConfig::new(hand).with_margin(0.0);
-            if world.check(q, &touch).is_some() {
-                touched_at = Some(a);
+    for k in 0..3 {
+        let link = format!("bh_f{}_", k + 1);
+        let mut touched_at: Option<f64> = None;
+        let mut a = from.proximal[k];
+        while a <= closed + 1e-9 {
+            let mut hand = from;
+            hand.proximal[k] = a;
+            let mut cfg = crate::collision::CheckConfig::new(hand).with_margin(CLOSING_MARGIN_M);
+            cfg.grasp_target = Some(target);
+            if let Some(c) = world.check(q, &cfg) {
+                return Some(c);
             }
+            if touched_at.is_none() {
+                let touch = crate::collision::CheckConfig::new(hand).with_margin(0.0);
+                if world.check(q, &touch).is_some_and(|c| c.a.starts_with(link.as_str())) {
+                    touched_at = Some(a);
+                }
+            }
+            if touched_at.is_some_and(|t| a >= t + CLOSING_PAST_TOUCH_RAD) {
+                break;
+            }
+            a += CLOSING_STEP_RAD;
         }
-        if touched_at.is_some_and(|t| a >= t + CLOSING_PAST_TOUCH_RAD) {
-            break;
-        }
-        a += CLOSING_STEP_RAD;
     }
     None
 }
@@ -183,6 +189,12 @@ impl Motion {
             held: None,
             rejected: Vec::new(),
         })
+    }
+
+    /// True when `name` is one of the workcell's own obstacles (the table, the bin, the mount),
+    /// not an object or a region the camera saw.
+    fn is_static(&self, name: &str) -> bool {
+        self.statics.iter().any(|o| o.name == name)
     }
 
     /// The measured joint vector as a planning start: within [`START_LIMIT_SLACK_RAD`] outside a
@@ -472,6 +484,26 @@ impl Motion {
         })
     }
 
+    /// Where the fingers closing on `target` from `hand` with the arm at `q` meet `object`
+    /// (one seen after the grasp was planned), as [`closing_meets`] sweeps them; `None` when
+    /// they keep clear of it.
+    pub fn closing_meets_object(
+        &self,
+        q: &JointVector,
+        hand: crate::kinematics::HandConfig,
+        target: &TargetInfo,
+        object: &TargetInfo,
+    ) -> Option<String> {
+        let name = obstacle_name(object.id);
+        let world = match crate::collision::CollisionWorld::new(&self.arm, &[as_obstacle(target), as_obstacle(object)])
+        {
+            Ok(w) => w,
+            Err(e) => return Some(format!("cannot check against {name}: {e}")),
+        };
+        let t = world.obstacle_id(&obstacle_name(target.id))?;
+        closing_meets(&world, q, hand, t).filter(|c| *c.b == *name).map(|c| format!("the closing fingers meet {c}"))
+    }
+
     /// Where a joint path (`path`, in order, the hand posed by `hand`, carrying `carried` when
     /// given) comes within `margin` (m) of `object`, checked against that object alone: the
     /// first such pair, or `None` when the path keeps clear of it. Used for an object seen after
@@ -613,7 +645,7 @@ mod tests {
             if w.check(&q, &still).is_none()
                 && let Some(hit) = closing_meets(&w, &q, open, id(&w))
             {
-                assert!(hit.contains("object_2"), "{hit}");
+                assert_eq!(&*hit.b, "object_2", "{hit}");
                 swept += 1;
             }
             // far from the hand (where the arm at the grasp keeps clear of it): never in the sweep
