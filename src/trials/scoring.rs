@@ -40,8 +40,9 @@ struct Touch {
 #[derive(Debug, Clone, Default)]
 struct History {
     touch: Option<Touch>,
-    /// The first touch that moved it: time, the robot part, how far (m), what was touched.
-    knocked: Option<(f64, String, f64)>,
+    /// The first touch that moved it: time, the robot part, and its entry in the unexpected
+    /// contacts (which holds how far the touch moved it in the end).
+    knocked: Option<(f64, String, usize)>,
     /// Where it stood when it was last detected still (the reference for [`Self::moved`]).
     still_at: Option<Vec3>,
     /// The first time it moved with nothing of the robot touching it, and how far.
@@ -311,7 +312,9 @@ impl Scorer {
         use crate::task::FailureStage as F;
         let h = &self.history[k];
         let doing = |t: f64| self.doing_at(t, report);
-        let knock = h.knocked.as_ref().map(|(t, robot, d)| {
+        let knock = h.knocked.as_ref().map(|(t, robot, contact)| {
+            // how far that touch moved it in the end, not only past the threshold
+            let d = self.unexpected.get(*contact).map_or(MOVED_M, |u| u.moved_m);
             let part = match robot.as_str() {
                 "Finger" => "the fingers",
                 "Palm" => "the palm",
@@ -320,10 +323,10 @@ impl Scorer {
             let what = format!("knocked by {part} at {t:.1} s (moved {:.0} mm){}", d * 1e3, doing(*t));
             (*t, Cause { kind: CauseKind::Knocked, what })
         });
-        let moved = h.moved.map(|(t, d)| {
+        let moved = h.moved.map(|(t, _)| {
             let what = format!(
-                "moved {:.0} mm at {t:.1} s with nothing of the robot touching it (set down against, or it rolled){}",
-                d * 1e3,
+                "moved over {:.0} mm at {t:.1} s with nothing of the robot touching it (set down against, or it rolled){}",
+                MOVED_M * 1e3,
                 doing(t)
             );
             (t, Cause { kind: CauseKind::Moved, what })
@@ -394,7 +397,7 @@ impl Scorer {
                 let u = &mut self.unexpected[tc.contact];
                 u.moved_m = u.moved_m.max(d);
                 if d > MOVED_M && h.knocked.is_none() && !handled {
-                    h.knocked = Some((tc.last_t, u.robot.clone(), d));
+                    h.knocked = Some((tc.last_t, u.robot.clone(), tc.contact));
                 }
                 if t - tc.last_t > SETTLE_S && !touching.contains(&k) {
                     h.touch = None;
