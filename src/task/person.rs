@@ -1,8 +1,9 @@
 //! The person who brings the objects (paper §4: objects are placed by hand): a mocap hand enters
-//! the camera's view from the far side of the table, carries the object over the table at its entry
-//! height, lowers it straight down to its place, sets it down, lets go and withdraws. Deliveries are serialised (one person). Times in s, poses in the
-//! base frame. The person holds the object through a weld (a person's grip), unlike the robot,
-//! whose grasp is friction only.
+//! the camera's view from the far side of the table, carries the object over the table at its
+//! entry height, lowers it straight down to its place, sets it down, lets go and withdraws.
+//! Deliveries are serialised (one person). Times in s, poses in the base frame. The person
+//! holds the object through a weld (a person's grip), unlike the robot, whose grasp is friction
+//! only.
 
 use crate::math::{Pose, Vec3};
 use crate::sim::Sim;

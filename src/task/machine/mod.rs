@@ -51,21 +51,6 @@ const AT_ZERO_RAD: f64 = 0.02;
 const NEAR_M: f64 = 0.06;
 /// Most times a target blocked by its neighbours waits for the others to be cleared.
 const MAX_DEFERRALS: usize = 2;
-/// A plan that fails beside something seen but not yet recognised (an object being set down,
-/// one the arm hid, a hand) is tried again after this long, s ...
-const REGION_RETRY_S: f64 = 1.0;
-/// ... for at most this long; then it fails as any other plan does, s.
-const MAX_REGION_WAIT_S: f64 = 12.0;
-/// A region counts as a known target's when this share of its rectangle's grid lies within
-/// the target's estimated footprint grown by [`EXPLAINED_GROW_M`].
-const EXPLAINED_SHARE: f64 = 0.8;
-/// See [`EXPLAINED_SHARE`], m.
-const EXPLAINED_GROW_M: f64 = 0.03;
-/// A region this close to a plan's target (base centres, m) or moving may be what blocks it.
-const REGION_NEAR_M: f64 = 0.45;
-/// A region whose rectangle moved or grew by less than this since the path ahead was checked
-/// against it is not checked again, m.
-const RECHECK_REGION_M: f64 = 0.01;
 /// Ids of the regions' obstacles in the planner's world start here (detector ids are small).
 pub const REGION_ID_BASE: usize = 1_000_000;
 
@@ -156,53 +141,6 @@ enum Next {
     CheckGrasp,
     Release,
     Idle,
-}
-
-struct Job {
-    target: TargetInfo,
-    attempts: usize,
-    approach: Option<PlannedMotion>,
-    /// The grasp point the current plan ends at (the detector's, or the side of an upright
-    /// cylinder turned about its axis); `None` before a plan.
-    grasp_point: Option<Vec3>,
-    /// Times this target was put back in the queue because a neighbour blocked every grasp.
-    deferred: usize,
-    /// Not planned again before this time (a wait for something not yet recognised), s.
-    retry_at: f64,
-    /// When the first wait for something not yet recognised began, s.
-    waiting_since: Option<f64>,
-}
-
-impl Job {
-    fn new(target: TargetInfo, attempts: usize) -> Self {
-        Self {
-            target,
-            attempts,
-            approach: None,
-            grasp_point: None,
-            deferred: 0,
-            retry_at: f64::NEG_INFINITY,
-            waiting_since: None,
-        }
-    }
-
-    /// The grasp point the hand is sent to.
-    fn commanded(&self) -> Vec3 {
-        self.grasp_point.unwrap_or(self.target.grasp_point)
-    }
-}
-
-/// What the machine knows of the objects it has been told of.
-#[derive(Default)]
-struct Ledger {
-    /// The targets standing on the table: the obstacles of every plan.
-    known: Vec<TargetInfo>,
-    /// Where a grasp failed once, by base centre, and how many attempts were made.
-    failed_grasps: Vec<(Vec3, usize)>,
-    /// Where a target was given up after its second failed grasp.
-    given_up: Vec<Vec3>,
-    /// Objects queued, in hand or given up, by their base centre (dropped when thrown).
-    handled: Vec<(Vec3, usize)>,
 }
 
 /// Why a grasp is let go of, in the event log's words.
@@ -636,70 +574,6 @@ impl Machine {
         next.or(Some(Phase::Idle))
     }
 
-    /// The known targets other than `id` and what the camera sees that none of the known
-    /// targets explains (each as a box: its region's solid): the obstacles of a plan.
-    ///
-    /// A region the robot stands in now (the arm at `p`'s joints, its hand, what it carries) is
-    /// left out: it is not solid where the robot is (the space under an arm or hand reaching
-    /// over it, or the robot's own fringe), and a plan could not start in it.
-    fn obstacles(&self, id: Option<usize>, p: &Percept) -> Vec<TargetInfo> {
-        let mut out: Vec<TargetInfo> = self.ledger.known.iter().filter(|k| Some(k.id) != id).cloned().collect();
-        let hand = HandConfig { spread: p.hand_state.spread, proximal: p.hand_state.proximal };
-        let regions = self.unexplained().map(|(k, r)| region_target(k, r));
-        out.extend(regions.filter(|r| !self.robot_in(&p.q, hand, r)));
-        out
-    }
-
-    /// True when the robot at `q` with the hand at `hand` (and what it carries) meets `region`.
-    fn robot_in(&self, q: &JointVector, hand: HandConfig, region: &TargetInfo) -> bool {
-        self.motion.path_meets(&[*q], hand, region, self.carried.as_ref(), 0.0).is_some()
-    }
-
-    /// The regions no known target (nor the object in hand) explains, with their index.
-    fn unexplained(&self) -> impl Iterator<Item = (usize, &SeenRegion)> + '_ {
-        let known: Vec<&TargetInfo> = self.ledger.known.iter().chain(self.carried.iter()).collect();
-        self.regions.iter().enumerate().filter(move |(_, r)| !known.iter().any(|t| explains(t, r)))
-    }
-
-    /// True when something not yet recognised is near `near` (base frame) or moving: what may
-    /// have made a plan there fail, so that waiting may help.
-    fn unrecognised_near(&self, near: Option<&Vec3>) -> bool {
-        self.unexplained().any(|(_, r)| {
-            let c = Vec3::new(r.footprint.centre[0], r.footprint.centre[1], 0.0);
-            r.moving || near.is_none_or(|n| (n.xy() - c.xy()).norm() < REGION_NEAR_M)
-        })
-    }
-
-    /// On a still frame during a watched motion: the regions not yet checked against the path
-    /// ahead (new ones, or ones that moved or grew) are; one that the path meets stops it.
-    fn check_regions_ahead(&mut self, t: f64, hand: HandConfig, q: &JointVector) {
-        if self.replan {
-            return;
-        }
-        let due: Vec<(usize, SeenRegion)> = self
-            .unexplained()
-            .filter(|(_, r)| !self.checked.iter().any(|c| same_footprint(c, &r.footprint)))
-            .map(|(k, r)| (k, *r))
-            .collect();
-        for (k, r) in due {
-            self.checked.push(r.footprint);
-            let region = region_target(k, &r);
-            if self.robot_in(q, hand, &region) {
-                continue; // see [`Self::obstacles`]
-            }
-            if let Some(why) = self.path_ahead_meets(hand, &region) {
-                let [x, y, _] = r.footprint.centre;
-                let what = format!(
-                    "the path ahead meets something not yet recognised at ({x:.3}, {y:.3}) m ({why}); stopping to plan again"
-                );
-                let e = Event::new(t, self.state(), self.current.as_ref().map(|j| j.target.id), what);
-                self.log(e);
-                self.replan = true;
-                return;
-            }
-        }
-    }
-
     /// A grasp that is let go of (it did not hold, or it cannot be lifted): the object is
     /// forgotten, to be grasped once more from a re-detection; after the second failure it is
     /// left where it is (the hand is opened by the caller).
@@ -868,33 +742,6 @@ impl Machine {
         self.out.push(Command::Executed(executed("zero", None, p.t, m.trajectory.as_ref())));
         Some(Phase::Following { follower: Follower::new(m.trajectory), then: Next::Idle, state: TaskState::ToZero })
     }
-
-    /// Where the motion under way (a reach with the final approach after it, a throw carrying
-    /// the object in hand, the way home) comes within the margin of `object`, seen after it was
-    /// planned; `None` when it keeps clear, or nothing is under way.
-    fn path_ahead_meets(&self, hand: HandConfig, object: &TargetInfo) -> Option<String> {
-        let Phase::Following { follower, state, .. } = &self.phase else { return None };
-        if !watches_workspace(*state) {
-            return None;
-        }
-        let mut path = follower.remaining(RECHECK_DT_S);
-        if *state == TaskState::ToGrasp
-            && let Some(a) = self.current.as_ref().and_then(|j| j.approach.as_ref())
-        {
-            path.extend(crate::control::sampled(a.trajectory.as_ref(), RECHECK_DT_S));
-        }
-        let carried = if *state == TaskState::ToThrow { self.carried.as_ref() } else { None };
-        if let Some(hit) = self.motion.path_meets(&path, hand, object, carried, crate::collision::DEFAULT_MARGIN) {
-            return Some(hit);
-        }
-        // the fingers closing at the end of the approach must keep clear of it too
-        match (state, self.current.as_ref(), path.last()) {
-            (TaskState::ToGrasp | TaskState::Approach, Some(job), Some(end)) => {
-                self.motion.closing_meets_object(end, hand, &job.target, object)
-            }
-            _ => None,
-        }
-    }
 }
 
 /// The motions that stop while something moves in view and are checked against objects seen
@@ -910,64 +757,6 @@ fn follower_done(f: &Follower, p: &Percept) -> bool {
     let Some(end) = f.ended_at() else { return false };
     let err = (p.q - f.end()).amax();
     err < SETTLE_RAD || p.t - end >= SETTLE_MAX_S
-}
-
-impl Machine {
-    /// True when a plan that failed may be tried again later: something not yet recognised is
-    /// near `near` (or anywhere, for `None`) or moving, and the wait that began at `since`
-    /// (none yet: `None`) is shorter than [`MAX_REGION_WAIT_S`] at `t`.
-    fn may_wait(&self, since: Option<f64>, t: f64, near: Option<&Vec3>) -> bool {
-        since.is_none_or(|s| t - s < MAX_REGION_WAIT_S) && self.unrecognised_near(near)
-    }
-}
-
-/// Region `k` as an obstacle for the planner: a box standing on the table, its solid.
-fn region_target(k: usize, r: &SeenRegion) -> TargetInfo {
-    let f = r.footprint;
-    let c = Vec3::new(f.centre[0], f.centre[1], f.centre[2]);
-    TargetInfo {
-        id: REGION_ID_BASE + k,
-        grasp_point: c,
-        normal: Vec3::x(),
-        shape: crate::math::ObjectShape::Box { size: [2.0 * f.half[0], 2.0 * f.half[1], f.height] },
-        base_centre: c,
-        yaw: f.yaw,
-    }
-}
-
-/// True when region `r` is target `t` as the detector saw it: its track, or
-/// [`EXPLAINED_SHARE`] of its rectangle within the target's footprint grown by
-/// [`EXPLAINED_GROW_M`].
-fn explains(t: &TargetInfo, r: &SeenRegion) -> bool {
-    if r.track == Some(t.id as u64) {
-        return true;
-    }
-    let (c, (s, co)) = (t.base_centre, t.yaw.sin_cos());
-    let half = match t.shape {
-        crate::math::ObjectShape::Box { size } => [size[0] / 2.0, size[1] / 2.0],
-        crate::math::ObjectShape::Cylinder { radius, .. } => [radius, radius],
-    };
-    let grid = r.footprint.samples(5);
-    let inside = grid
-        .iter()
-        .filter(|p| {
-            let (dx, dy) = (p[0] - c.x, p[1] - c.y);
-            (co * dx + s * dy).abs() <= half[0] + EXPLAINED_GROW_M
-                && (-s * dx + co * dy).abs() <= half[1] + EXPLAINED_GROW_M
-        })
-        .count();
-    inside as f64 >= EXPLAINED_SHARE * grid.len() as f64
-}
-
-/// True when footprints `a` and `b` differ by less than [`RECHECK_REGION_M`] (centre, size,
-/// height).
-fn same_footprint(a: &crate::perception::Footprint, b: &crate::perception::Footprint) -> bool {
-    let d = RECHECK_REGION_M;
-    (a.centre[0] - b.centre[0]).abs() < d
-        && (a.centre[1] - b.centre[1]).abs() < d
-        && (a.half[0] - b.half[0]).abs() < d
-        && (a.half[1] - b.half[1]).abs() < d
-        && (a.height - b.height).abs() < d
 }
 
 fn failure_text(f: &PlanFailure) -> String {
@@ -990,6 +779,12 @@ fn planned(e: &mut Event, m: &PlannedMotion) {
     e.planning_ms = Some(m.planning_ms);
     e.planner = m.planner.map(|k| k.as_str().to_string());
 }
+
+mod jobs;
+mod regions;
+
+use jobs::{Job, Ledger};
+use regions::REGION_RETRY_S;
 
 #[cfg(test)]
 mod tests;

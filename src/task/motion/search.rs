@@ -113,16 +113,12 @@ impl Motion {
                     // measured, refusing such fallbacks cost 3 of 373 trials and saved none);
                     // fingers that would sweep another object are never a fallback: the robot
                     // touches nothing it did not mean to
-                    Ok(p)
-                        if let Some(hit) = target_id
-                            .and_then(|t| closing_meets(world, &p.end(), hand, t))
-                            .filter(|hit| !self.is_static(&hit.b)) =>
-                    {
-                        self.reject(c, k, &format!("the closing fingers meet {hit}"));
-                        false
-                    }
                     Ok(p) => {
                         let closing = target_id.and_then(|t| closing_meets(world, &p.end(), hand, t));
+                        if let Some(hit) = closing.as_ref().filter(|hit| !self.is_static(&hit.b)) {
+                            self.reject(c, k, &format!("the closing fingers meet {hit}"));
+                            continue;
+                        }
                         let fault = target_id.and_then(|t| match closing {
                             Some(hit) => Some(format!("the closing fingers meet {hit}")),
                             None => (!self.lift_feasible(world, &p, t)).then(|| "no straight lift".to_string()),
