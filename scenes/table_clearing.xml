@@ -25,14 +25,27 @@
 -->
 <mujoco model="table_clearing">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" cone="elliptic" impratio="10" integrator="implicitfast"/>
+  <!-- sleep: an object at rest (parked on the floor, standing on the table, lying in the bin)
+       is taken out of the step until something awake touches it, the person's weld takes it or
+       its pose is set (MuJoCo's sleeping islands, documented to behave as if awake all along);
+       the arm and the hand are actuated and never sleep. It skips the resting objects' contacts,
+       about a quarter of a trial's physics time (README, "Speed"). -->
+  <option timestep="0.002" cone="elliptic" impratio="10" integrator="implicitfast">
+    <flag sleep="enable"/>
+  </option>
 
   <visual>
     <global offwidth="640" offheight="480"/>
     <!-- numquads 1: boxes as one quad per face (the default 4x4 only helps per-vertex lighting,
          and the lights here light a flat face evenly); same geometry, 16x fewer box triangles.
-         numslices/numstacks stay at MuJoCo's defaults: they shape cylinders and capsules. -->
-    <quality shadowsize="0" offsamples="0" numquads="1"/>
+         numstacks 4 (MuJoCo's default 16): a cylinder's side and end disks are planar facets
+         whatever the stacks (the stacks only split them for per-vertex lighting), so the objects,
+         the palm and the first link keep their shape; only the capsules' end caps (the arm's
+         links) get coarser, inscribed in the true sphere, and the detector never reads the
+         arm's pixels or its projector shadow (the robot mask, src/task/mask.rs, drawn from the
+         true capsules). Triangles drawn per frame of a cylinder or capsule fall from 1736 to 392; see src/sim/render.rs.
+         numslices stays at 28: it shapes every cylinder's outline. -->
+    <quality shadowsize="0" offsamples="0" numquads="1" numstacks="4"/>
     <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
     <map znear="0.01" zfar="50"/>
   </visual>

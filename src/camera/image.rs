@@ -96,6 +96,16 @@ impl GrayImage {
     }
 }
 
+/// The bounding box of row spans (as for [`grow_spans`]) of a `w`×`h` image, each clipped to
+/// it: `(u0, u1, v0, v1)`, the columns `u0..u1` of the rows `v0..v1`; `None` when they hold no
+/// pixel.
+pub fn span_bounds(spans: &[(usize, usize)], w: usize, h: usize) -> Option<(usize, usize, usize, usize)> {
+    let rows: Vec<usize> = (0..spans.len().min(h)).filter(|&v| spans[v].0 < spans[v].1.min(w)).collect();
+    let u0 = rows.iter().map(|&v| spans[v].0).min()?;
+    let u1 = rows.iter().map(|&v| spans[v].1.min(w)).max()?;
+    Some((u0, u1, *rows.first()?, *rows.last()? + 1))
+}
+
 /// Row spans of a `width`-pixel image (`spans[v] = (lo, hi)`: the columns `lo..hi` of row `v`;
 /// `lo ≥ hi`: none) grown by `by` pixels every way: row `v` of the result, for `v < rows`, is
 /// the hull of the spans of rows `v − by ..= v + by` (those below `rows`; rows past the end of

@@ -12,6 +12,6 @@ pub mod intrinsics;
 pub mod kinect;
 
 pub use extrinsics::{CalibrationFileError, CameraCalibration};
-pub use image::{DepthImage, GrayImage, RgbImage, grow_spans};
+pub use image::{DepthImage, GrayImage, RgbImage, grow_spans, span_bounds};
 pub use intrinsics::{Intrinsics, kinect_depth_intrinsics, kinect_ir_intrinsics, kinect_rgb_intrinsics};
-pub use kinect::{KinectNoise, KinectNoiseParams, NoiseBuffers, NoiseKind};
+pub use kinect::{CleanSupport, KinectNoise, KinectNoiseParams, NoiseBuffers, NoiseKind};

@@ -43,6 +43,11 @@ pub struct CleanArgs {
     /// Print one JSON object as the last line.
     #[arg(long)]
     pub json: bool,
+    /// Also render every depth frame whole and afresh and check that the frame the detector
+    /// read (a frame reused while nothing in view moved, the window it reads) equals it bit for
+    /// bit; the counts are in the profile (about twice the rendering time).
+    #[arg(long)]
+    pub verify_frames: bool,
     /// Watch the run in MuJoCo's viewer (needs the `viewer` cargo feature and a display); the
     /// Kinect's frames, and so the outcome, are those of a run without it.
     #[arg(long)]
@@ -74,6 +79,7 @@ pub fn options(scene: Option<PathBuf>, calib: Option<PathBuf>) -> RunOptions {
         log_every_steps: None,
         verbose: false,
         wall_limit_s: 1800.0,
+        verify_frames: false,
         #[cfg(feature = "viewer")]
         viewer: None,
     }
@@ -124,6 +130,7 @@ pub fn run(a: CleanArgs) -> anyhow::Result<u8> {
     opts.verbose = !a.json;
     opts.gif_every_s = if a.no_gif { None } else { Some(GIF_EVERY_S) };
     opts.log_every_steps = Some(10);
+    opts.verify_frames = a.verify_frames;
     let (urdf, calibration) = (opts.urdf.clone(), opts.calibration.clone());
     for o in scn.objects.iter().filter(|o| o.skip_reason.is_some()) {
         if !a.json {

@@ -30,15 +30,17 @@ impl CollisionWorld {
     #[inline]
     pub(super) fn carried_collision(&self, cfg: &CheckConfig, margin: f64, s: &Scratch) -> Option<Collision> {
         let c = cfg.carried?;
-        let m32 = margin as f32;
+        let m_obstacles = cfg.carried_margin.map_or(margin, |m| m.max(margin));
+        let (m32, mo32) = (margin as f32, m_obstacles as f32);
         let co = &self.obstacles[c.object.0];
         let w = s.poses[self.tcp_link] * c.tcp_from_object * co.local;
-        let (cp, cbb) = (pose_to_parry(&w), co.hull.world_aabb(&w, margin));
+        let cp = pose_to_parry(&w);
+        let (cbb_o, cbb) = (co.hull.world_aabb(&w, m_obstacles), co.hull.world_aabb(&w, margin));
         for (j, o) in self.obstacles.iter().enumerate() {
-            if j == c.object.0 || cfg.carried_support == Some(ObstacleId(j)) || !cbb.intersects(&o.aabb) {
+            if j == c.object.0 || cfg.carried_support == Some(ObstacleId(j)) || !cbb_o.intersects(&o.aabb) {
                 continue;
             }
-            if let Some(d) = near(&cp, co.shape.as_ref(), &o.pose, o.shape.as_ref(), m32) {
+            if let Some(d) = near(&cp, co.shape.as_ref(), &o.pose, o.shape.as_ref(), mo32) {
                 return Some(Collision { a: co.name.clone(), b: o.name.clone(), distance: d });
             }
         }

@@ -29,12 +29,22 @@ pub struct CheckConfig {
     pub carried: Option<Carried>,
     /// An obstacle the carried object may touch (the surface it is lifted off).
     pub carried_support: Option<ObstacleId>,
+    /// The carried object's margin from the obstacles when larger than `margin`, m: room for
+    /// the object having turned in the fingers since the grasp (it is modelled as it was held).
+    pub carried_margin: Option<f64>,
 }
 
 impl CheckConfig {
     /// Hand `hand`, the default margin, nothing grasped or carried.
     pub fn new(hand: HandConfig) -> Self {
-        Self { hand, margin: DEFAULT_MARGIN, grasp_target: None, carried: None, carried_support: None }
+        Self {
+            hand,
+            margin: DEFAULT_MARGIN,
+            grasp_target: None,
+            carried: None,
+            carried_support: None,
+            carried_margin: None,
+        }
     }
 
     /// The same with another margin, metres.

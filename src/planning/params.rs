@@ -56,6 +56,14 @@ pub struct PlanParams {
     pub cartesian_step: f64,
     /// Height of the straight lift before the throw, m (10 cm).
     pub lift_height: f64,
+    /// The carried object's margin from the obstacles on the carry beyond `carried_zone` of the
+    /// lift's top, m (2.5 cm): the object is modelled as it was held at the grasp, but lifting
+    /// turns it in the fingers (a chips can 5°, its bottom 1 cm, in
+    /// tests/scenes/object_in_the_path.toml, where the 1 cm margin let it strike the box beside it).
+    pub carried_margin: f64,
+    /// Radius around the top of the lift within which the carried object keeps only `margin`,
+    /// m (5 cm): a neighbour standing close beside it must not forbid every way out.
+    pub carried_zone: f64,
     /// The carried orientation reaches the goal's this far (m) before the goal.
     pub orientation_blend: f64,
     /// Padding of the sampling box around start and goal, m (0.5).
@@ -125,6 +133,8 @@ impl Default for PlanParams {
             approach_zone: 0.10,
             cartesian_step: 0.005,
             lift_height: 0.10,
+            carried_margin: 0.025,
+            carried_zone: 0.05,
             orientation_blend: 0.15,
             sample_pad: 0.5,
             max_extension_joint_step: 1.5,

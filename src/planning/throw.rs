@@ -4,7 +4,7 @@
 
 use super::assemble::{FoundPath, Leg, finish};
 use super::attempt::{
-    Attempt, Checks, GoalConfig, IkGoal, TreePath, WorkspaceGoal, ik_solutions, nearest_first, with_twins,
+    Attempt, Checks, GoalConfig, IkGoal, TreePath, WorkspaceGoal, Zone, ik_solutions, nearest_first, with_twins,
 };
 use super::cartesian::{cartesian_segment, translated};
 use super::goal_region::GraspGoal;
@@ -260,7 +260,11 @@ pub fn plan_throw<R: Rng>(
     let root = lift.last().copied().unwrap_or(req.start);
     let mut prefix = vec![req.start];
     prefix.extend(lift.iter().copied());
-    let throw = Throw { world, p, goal: g, root, checks: Checks::uniform(carry) };
+    let mut away = carry;
+    away.carried_margin = req.carried.map(|_| p.carried_margin);
+    let near_root = Zone { center: fk(world.arm(), &root).translation.vector, radius: p.carried_zone, check: carry };
+    let checks = Checks { tree: away, zone: Some(near_root) };
+    let throw = Throw { world, p, goal: g, root, checks };
     let root_rot = fk(world.arm(), &root).rotation;
     let mut orientations = Orientations {
         rots: throw_orientations(world, &g, &root_rot, p.throw_tilt, p.throw_roll),
@@ -283,7 +287,7 @@ pub fn plan_throw<R: Rng>(
                 planner,
                 prefix: Leg { path: prefix, check: lift_cfg },
                 tree: path.tree,
-                suffix: Leg { path: path.suffix, check: carry },
+                suffix: Leg { path: path.suffix, check: away },
                 goal_pose: Pose::from_parts(nalgebra::Translation3::from(g.point), f.rot),
                 iterations: fails.stats.iterations,
                 attempts: attempt + 1,

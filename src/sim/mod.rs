@@ -13,6 +13,7 @@ mod handles;
 mod kinect;
 mod objects;
 mod render;
+mod timers;
 #[cfg(feature = "viewer")]
 mod viewer;
 
@@ -20,7 +21,9 @@ pub use board::{BOARD_BODY, BOARD_OFFSAMPLES};
 pub use handles::{ContactSide, GeomClass, ObjectHandle};
 pub use kinect::KinectSensor;
 pub use objects::ObjectBody;
-pub use render::FrameCounts;
+pub use render::{DepthWindow, FrameCounts};
+pub use timers::PhysicsStages;
+use timers::install_timer;
 #[cfg(feature = "viewer")]
 pub use viewer::{ViewerLink, watch};
 
@@ -269,6 +272,7 @@ impl Sim {
     }
 
     fn from_model(model: MjModel, path: PathBuf) -> Result<Self, SimError> {
+        install_timer();
         let model = Box::new(model);
         let h = Handles::bind(&model, &path)?;
         let mut data = MjData::new(model);
@@ -579,7 +583,20 @@ impl Sim {
 
     /// Renders the 320×240 Kinect depth frame: planar depth in metres, 0 where nothing is hit.
     pub fn render_depth(&mut self) -> Result<DepthImage, SimError> {
-        self.renderers.depth(&mut self.data, self.h.depth_cam)
+        self.renderers.depth(&mut self.data, self.h.depth_cam, None)
+    }
+
+    /// [`Sim::render_depth`] with only the pixels of `window` drawn (the same values as the
+    /// whole frame's, bit for bit); every other pixel is 0, as where nothing is hit.
+    pub fn render_depth_within(&mut self, window: DepthWindow) -> Result<DepthImage, SimError> {
+        self.renderers.depth(&mut self.data, self.h.depth_cam, Some(window))
+    }
+
+    /// Draws every later depth frame also whole and afresh and compares the frame given with it
+    /// (counted in [`Self::depth_frame_counts`]): a check that a frame reused or read through a
+    /// window is the render, bit for bit.
+    pub fn verify_depth_frames(&mut self, on: bool) {
+        self.renderers.set_verify(on);
     }
 
     /// How many depth frames were asked for, and how many of them were drawn.

@@ -26,6 +26,7 @@ const EXTRA_GEOMS: usize = 100;
 #[derive(Default)]
 pub(super) struct Renderers {
     depth: Option<DepthRenderer>,
+    verify: bool,
     rgb: Option<MjRenderer>,
     rgb_cam: Option<usize>,
 }
@@ -131,11 +132,14 @@ struct DepthRenderer {
     geom_static: Vec<bool>,
     /// The depth buffer of the static geoms alone, and the camera it was drawn from.
     static_raw: Option<(CameraKey, Vec<f32>)>,
-    /// The moving geoms of the last frame as drawn, and the frame: when they are drawn the same
-    /// again (objects at rest, the arm still), the frame is the same, value for value.
-    last: Option<(Vec<GeomKey>, DepthImage)>,
+    /// The moving geoms of the last frame as drawn, the pixels kept, and the frame: when they
+    /// are drawn the same again (objects at rest, the arm still), the frame is the same, value
+    /// for value.
+    last: Option<(Vec<GeomKey>, Rect, DepthImage)>,
     /// Frames asked for, and of them the ones drawn (the others were the last frame again).
     counts: FrameCounts,
+    /// Whether the moving geoms are drawn at their poses snapped to a grid ([`snap_poses`]).
+    snap: bool,
     /// Owns the EGL context; it draws nothing (an empty scene) and is used to make its context
     /// current before each frame (the colour renderer has a context of its own).
     gl: MjRenderer,
@@ -190,6 +194,7 @@ impl DepthRenderer {
             static_raw: None,
             last: None,
             counts: FrameCounts::default(),
+            snap: true,
             near: vis.map.znear * extent,
             far: vis.map.zfar * extent,
             gl,
@@ -200,13 +205,22 @@ impl DepthRenderer {
     /// depth test of one pass over all geoms keeps, value for value): the geoms welded to the
     /// world (table, bin, floor, mount), drawn once and kept while the camera stays where it
     /// was, and every other geom, drawn each frame.
-    fn render(&mut self, data: &mut MjData<Box<MjModel>>) -> Result<DepthImage, SimError> {
+    ///
+    /// With a `window`, only its pixels are read back and kept (every other pixel is 0), and
+    /// of the moving geoms only those that can reach one of them are drawn. The viewport, the
+    /// projection and the buffer stay the whole frame's: llvmpipe's depth values depend on where
+    /// a pixel lies in the buffer (a window drawn into a buffer of its own size, through a
+    /// viewport moved to it, differed from the whole frame in the last bit of the 24-bit depth
+    /// at 0.1% of the pixels, up to 17 µm), and a geom that covers no pixel of the window
+    /// changes none there.
+    fn render(&mut self, data: &mut MjData<Box<MjModel>>, window: Option<DepthWindow>) -> Result<DepthImage, SimError> {
         // Make the EGL context current (the empty scene returns at once) and draw into our buffer.
         self.gl.render().map_err(render_error)?;
         self.context.offscreen();
         let vp = MjrRectangle::new(0, 0, DEPTH_W as i32, DEPTH_H as i32);
         self.scene.update(data, &self.option, &self.perturb, &mut self.camera);
-        keep_depth_writers_in_view(&mut self.scene);
+        let z_near = keep_depth_writers_in(&mut self.scene, Rect::FULL);
+        let rect = window.map_or(Rect::FULL, |w| w.rect(z_near));
         let key = CameraKey::of(&self.scene);
         let geom_static = &self.geom_static;
         let is_static =
@@ -218,38 +232,118 @@ impl DepthRenderer {
             self.context.read_pixels(None, Some(&mut raw), &vp).map_err(render_error)?;
             self.static_raw = Some((key, raw));
             self.scene.update(data, &self.option, &self.perturb, &mut self.camera);
-            keep_depth_writers_in_view(&mut self.scene);
         }
+        keep_depth_writers_in(&mut self.scene, rect);
         retain_geoms(&mut self.scene, |g| !is_static(g));
+        if self.snap {
+            snap_poses(&mut self.scene);
+        }
         let keys: Vec<GeomKey> = self.scene.geoms().iter().map(GeomKey::of).collect();
         self.counts.frames += 1;
-        if let Some((k, frame)) = &self.last
+        if let Some((k, r, frame)) = &self.last
             && *k == keys
+            && *r == rect
         {
             return Ok(frame.clone());
         }
         self.counts.drawn += 1;
         self.scene.render(&vp, &self.context);
-        self.context.read_pixels(None, Some(&mut self.raw), &vp).map_err(render_error)?;
-        if let Some((_, st)) = &self.static_raw {
-            for (d, &s) in self.raw.iter_mut().zip(st) {
-                *d = d.min(s);
-            }
-        }
-        // OpenGL rows run bottom-up; the same expression as MjRenderer::render, bit for bit.
+        // OpenGL rows run bottom-up: the window's rows v0..v1 are the buffer's rows
+        // DEPTH_H - v1 .. DEPTH_H - v0, read as one block.
+        let (bw, bh) = (rect.u1 - rect.u0, rect.v1 - rect.v0);
+        let gl_rect = MjrRectangle::new(rect.u0 as i32, (DEPTH_H - rect.v1) as i32, bw as i32, bh as i32);
+        let raw = &mut self.raw[..bw * bh];
+        self.context.read_pixels(None, Some(&mut *raw), &gl_rect).map_err(render_error)?;
         let (near, far) = (self.near, self.far);
         let cut = far * 0.999;
+        let st = self.static_raw.as_ref().map(|(_, st)| st);
         let mut out = vec![0.0f32; DEPTH_W * DEPTH_H];
-        for (dst, src) in out.chunks_exact_mut(DEPTH_W).zip(self.raw.chunks_exact(DEPTH_W).rev()) {
-            for (o, &d) in dst.iter_mut().zip(src) {
+        for (r, src) in raw.chunks_exact_mut(bw).enumerate() {
+            let v = rect.v1 - 1 - r;
+            if let Some(st) = st {
+                let s0 = (DEPTH_H - 1 - v) * DEPTH_W + rect.u0;
+                for (d, &s) in src.iter_mut().zip(&st[s0..s0 + bw]) {
+                    *d = d.min(s);
+                }
+            }
+            // the same expression as MjRenderer::render, bit for bit
+            for (o, &d) in out[v * DEPTH_W + rect.u0..v * DEPTH_W + rect.u1].iter_mut().zip(&*src) {
                 let z = near / (1.0 - d * (1.0 - near / far));
                 *o = if z.is_finite() && z < cut { z } else { 0.0 };
             }
         }
         let frame = DepthImage { width: DEPTH_W, height: DEPTH_H, data: out };
-        self.last = Some((keys, frame.clone()));
+        self.last = Some((keys, rect, frame.clone()));
         Ok(frame)
     }
+
+    /// Draws the frame of the current state whole and afresh (no last frame to return, no
+    /// window) and counts whether `given` (the frame just returned for it) equals it bit for
+    /// bit inside the window it was read through and is 0 outside. The counts and the last frame
+    /// are as before the check, so a checked run reuses and draws the same frames as any other.
+    fn verify(&mut self, data: &mut MjData<Box<MjModel>>, given: &DepthImage) -> Result<(), SimError> {
+        let (last, mut counts) = (self.last.take(), self.counts);
+        let rect = last.as_ref().map_or(Rect::FULL, |(_, r, _)| *r);
+        let fresh = self.render(data, None)?;
+        self.last = last;
+        let same = given.data.iter().zip(&fresh.data).enumerate().all(|(i, (a, b))| {
+            let (u, v) = (i % DEPTH_W, i / DEPTH_W);
+            let inside = (rect.u0..rect.u1).contains(&u) && (rect.v0..rect.v1).contains(&v);
+            a.to_bits() == if inside { b.to_bits() } else { 0 }
+        });
+        counts.verified += 1;
+        counts.mismatched += !same as u64;
+        self.counts = counts;
+        Ok(())
+    }
+}
+
+/// The part of the depth frame a reader looks at: the columns `u0..u1` of the rows `v0..v1`
+/// (row 0 at the top), and, to their right, as many more columns as a Kinect projector's shadow
+/// can reach into them from there: a pixel at depth z shades at most `shadow_px_m / z` columns
+/// to its left (`shadow_px_m` = fx·b, px·m; 0 for none).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthWindow {
+    /// First column.
+    pub u0: usize,
+    /// One past the last column.
+    pub u1: usize,
+    /// First row.
+    pub v0: usize,
+    /// One past the last row.
+    pub v1: usize,
+    /// The shadow's reach times depth, px·m.
+    pub shadow_px_m: f64,
+}
+
+impl DepthWindow {
+    /// The pixels to draw when nothing in view is nearer than `z_near` (m; 0: no bound): the
+    /// window widened right by `⌈shadow_px_m / z_near⌉ + 1` columns, within the frame (an
+    /// empty window: the whole frame).
+    fn rect(&self, z_near: f32) -> Rect {
+        let reach = if self.shadow_px_m <= 0.0 {
+            0
+        } else if z_near > 0.0 {
+            ((self.shadow_px_m / (2.0 * z_near as f64)).ceil() as usize).saturating_add(1)
+        } else {
+            DEPTH_W
+        };
+        let (u1, v1) = (self.u1.saturating_add(reach).min(DEPTH_W), self.v1.min(DEPTH_H));
+        if self.u0 >= u1 || self.v0 >= v1 { Rect::FULL } else { Rect { u0: self.u0, u1, v0: self.v0, v1 } }
+    }
+}
+
+/// A rectangle of pixels of the depth frame: columns `u0..u1`, rows `v0..v1` (row 0 at the top).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Rect {
+    u0: usize,
+    u1: usize,
+    v0: usize,
+    v1: usize,
+}
+
+impl Rect {
+    const FULL: Self = Self { u0: 0, u1: DEPTH_W, v0: 0, v1: DEPTH_H };
 }
 
 /// How many depth frames were asked for, and how many of them were drawn (the rest were the
@@ -260,6 +354,11 @@ pub struct FrameCounts {
     pub frames: u64,
     /// Frames drawn.
     pub drawn: u64,
+    /// Frames checked against a fresh whole render ([`super::Sim::verify_depth_frames`]).
+    pub verified: u64,
+    /// Of them, frames whose pixels (inside the window read) differed from it in any bit, or
+    /// that were not 0 outside the window.
+    pub mismatched: u64,
 }
 
 /// What places the scene's camera: eye positions, axes and frusta (the static part of the frame
@@ -291,6 +390,33 @@ impl GeomKey {
             *o = x.to_bits();
         }
         Self([g.type_, g.dataid, g.objtype, g.objid], f)
+    }
+}
+
+/// Grid of the drawn geoms' positions, m: 2⁻¹⁷ m (7.6 µm).
+const POS_GRID: f32 = 1.0 / 131_072.0;
+/// Grid of the entries of the drawn geoms' rotation matrices: 2⁻¹⁸.
+const MAT_GRID: f32 = 1.0 / 262_144.0;
+
+/// Moves every geom of the scene to its pose snapped to a grid (positions to [`POS_GRID`],
+/// rotation entries to [`MAT_GRID`]), so that a pose that changed by less than the grid (an
+/// object at rest, the arm holding still against gravity) is drawn the same, bit for bit, and
+/// its frame can be the last one again. A surface point moves by at most 3.8 µm + 1.9 µm per
+/// 0.5 m from its geom's centre, far below the Kinect's depth step (1.5 mm at 1 m,
+/// HARDWARE.md).
+fn snap_poses(scene: &mut MjvScene) {
+    let snap = |x: f32, grid: f32| (x / grid).round() * grid;
+    // SAFETY: only the poses of geoms mjv_updateScene made change; ids, sizes and the geom count
+    // stay as they are.
+    unsafe {
+        for g in scene.geoms_mut() {
+            for x in g.pos.iter_mut() {
+                *x = snap(*x, POS_GRID);
+            }
+            for x in g.mat.iter_mut() {
+                *x = snap(*x, MAT_GRID);
+            }
+        }
     }
 }
 
@@ -336,10 +462,12 @@ fn bounding_radius(g: &MjvGeom) -> Option<f32> {
     }
 }
 
-/// Keeps the geoms that can write a depth value into the frame, in their order: drops the ones
-/// MuJoCo's normal pass draws without depth writes (alpha < 0.995, planes seen from behind: the
-/// segmentation pass would write them) and the ones entirely outside the view frustum.
-fn keep_depth_writers_in_view(scene: &mut MjvScene) {
+/// Keeps the geoms that can write a depth value into the pixels of `rect`, in their order:
+/// drops the ones MuJoCo's normal pass draws without depth writes (alpha < 0.995, planes seen
+/// from behind: the segmentation pass would write them) and the ones entirely outside the part
+/// of the view frustum through `rect`'s pixels. Returns a depth (m, along the view axis) that no
+/// kept geom comes nearer than, 0 when some kept geom has no bound.
+fn keep_depth_writers_in(scene: &mut MjvScene, rect: Rect) -> f32 {
     // mjr_render draws from the average of the two eye cameras (mjv_averageCamera).
     let [c0, c1] = scene.camera();
     let cam = c0;
@@ -362,6 +490,12 @@ fn keep_depth_writers_in_view(scene: &mut MjvScene) {
     let center = 0.5 * (c0.frustum_center + c1.frustum_center);
     let (cx, t, b) = (center / n, top / n, bottom / n);
     let (l, r) = (cx - hw / n, cx + hw / n);
+    // the part through the rectangle's pixels: columns run left to right, rows top to bottom
+    let (wl, wr) = (l + (r - l) * rect.u0 as f32 / DEPTH_W as f32, l + (r - l) * rect.u1 as f32 / DEPTH_W as f32);
+    let (wb, wt) = (t - (t - b) * rect.v1 as f32 / DEPTH_H as f32, t - (t - b) * rect.v0 as f32 / DEPTH_H as f32);
+    // a plane's points in the frustum at distance d from the eye have depth ≥ d·cos of the
+    // widest angle from the axis
+    let cos_widest = 1.0 / (1.0 + l.abs().max(r.abs()).powi(2) + b.abs().max(t.abs()).powi(2)).sqrt();
     // Outside the half-space of a side plane through the eye, with inward normal (a, b) in the
     // (lateral, forward) plane: distance < -radius.
     let outside = |lat: f32, z: f32, slope_lo: f32, slope_hi: f32, rad: f32| {
@@ -369,6 +503,8 @@ fn keep_depth_writers_in_view(scene: &mut MjvScene) {
         let d_hi = (slope_hi * z - lat) / (1.0 + slope_hi * slope_hi).sqrt();
         d_lo < -rad || d_hi < -rad
     };
+    let z_near = std::cell::Cell::new(f32::INFINITY);
+    let nearer = |z: f32| z_near.set(z_near.get().min(z.max(0.0)));
     retain_geoms(scene, |g| {
         if g.rgba[3] < 0.995 {
             return false;
@@ -377,18 +513,35 @@ fn keep_depth_writers_in_view(scene: &mut MjvScene) {
         if g.type_ == MjtGeom::mjGEOM_PLANE as i32 {
             // mjr_render's isBehind: the head is below the plane.
             let normal = [g.mat[2], g.mat[5], g.mat[8]];
-            return dot(&rel, &normal) <= 0.0;
+            let d = dot(&rel, &normal);
+            if d <= 0.0 {
+                nearer(-d * cos_widest * 0.999);
+            }
+            return d <= 0.0;
         }
-        let Some(rad) = bounding_radius(g) else { return true };
+        let Some(rad) = bounding_radius(g) else {
+            nearer(0.0);
+            return true;
+        };
         // margin against rounding: a geom on the frustum's edge is kept
         let rad = rad * 1.01 + 1e-3;
         let (x, y, z) = (dot(&rel, &right), dot(&rel, &up), dot(&rel, &fwd));
-        !(z < n - rad || outside(x, z, l, r, rad) || outside(y, z, b, t, rad))
+        let keep = !(z < n - rad || outside(x, z, wl, wr, rad) || outside(y, z, wb, wt, rad));
+        if keep {
+            nearer(z - rad);
+        }
+        keep
     });
+    z_near.get()
 }
 
 impl Renderers {
-    pub fn depth(&mut self, data: &mut MjData<Box<MjModel>>, cam: usize) -> Result<DepthImage, SimError> {
+    pub fn depth(
+        &mut self,
+        data: &mut MjData<Box<MjModel>>,
+        cam: usize,
+        window: Option<DepthWindow>,
+    ) -> Result<DepthImage, SimError> {
         if self.depth.is_none() {
             set_llvmpipe_threads();
             self.depth = Some(DepthRenderer::new(data.model(), cam)?);
@@ -396,7 +549,17 @@ impl Renderers {
         let Some(r) = self.depth.as_mut() else {
             return Err(SimError::Render { message: "depth renderer missing".into() });
         };
-        r.render(data)
+        let frame = r.render(data, window)?;
+        if self.verify {
+            r.verify(data, &frame)?;
+        }
+        Ok(frame)
+    }
+
+    /// Whether every depth frame is also drawn whole and afresh and compared with the one given
+    /// ([`FrameCounts::verified`], [`FrameCounts::mismatched`]): a check, at about twice the cost.
+    pub fn set_verify(&mut self, on: bool) {
+        self.verify = on;
     }
 
     /// The depth renderer's frame counts (zero before its first frame).
@@ -433,7 +596,7 @@ impl Renderers {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::math::{JointVector, Pose};
     use crate::sim::Sim;
@@ -466,6 +629,45 @@ mod tests {
         assert!(loads("libno-such-library.so.9").is_err());
     }
 
+    /// A random state of the scene: the arm anywhere in its limits, most objects somewhere on or
+    /// above the table (some left parked out of view, some at the frame's edges), the person's
+    /// hand anywhere around it.
+    pub(crate) fn random_state(sim: &mut Sim, rng: &mut impl Rng) {
+        let (lo, hi) = sim.arm_limits();
+        let names = ["chips_can", "cookie_box", "canned_jar"];
+        let q = JointVector::from_fn(|i, _| rng.random_range(lo[i]..hi[i]));
+        sim.reset_arm(&q);
+        for name in names {
+            let i = sim.object_index(name).expect("object");
+            // most on the table, some left parked out of view, some at the frame's edges
+            if rng.random_bool(0.8) {
+                let pose = Pose::from_parts(
+                    nalgebra::Translation3::new(
+                        rng.random_range(-1.3..-0.1),
+                        rng.random_range(-0.9..0.6),
+                        rng.random_range(0.6..0.9),
+                    ),
+                    nalgebra::UnitQuaternion::from_euler_angles(
+                        rng.random_range(-1.5..1.5),
+                        rng.random_range(-1.5..1.5),
+                        rng.random_range(-3.0..3.0),
+                    ),
+                );
+                sim.set_object_pose(i, &pose);
+            }
+        }
+        let hand = Pose::from_parts(
+            nalgebra::Translation3::new(
+                rng.random_range(-1.0..0.0),
+                rng.random_range(-1.6..0.4),
+                rng.random_range(0.7..1.4),
+            ),
+            nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(-1.0..1.0)),
+        );
+        sim.set_human_hand(&hand);
+        sim.forward();
+    }
+
     #[test]
     fn depth_frame_equals_mjrenderer_bit_for_bit_over_random_states() {
         let mut sim = Sim::load(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/table_clearing.xml")).expect("scene");
@@ -479,43 +681,14 @@ mod tests {
             .build(sim.data.model())
             .expect("reference renderer");
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-        let (lo, hi) = sim.arm_limits();
-        let names = ["chips_can", "cookie_box", "canned_jar"];
+        // MjRenderer draws the poses as they are
+        sim.render_depth().expect("depth");
+        sim.renderers.depth.as_mut().expect("renderer").snap = false;
         let mut dropped_some = false;
         let mut moving_pixels = 0usize;
         let mut previous: Option<Vec<f32>> = None;
         for k in 0..40 {
-            let q = JointVector::from_fn(|i, _| rng.random_range(lo[i]..hi[i]));
-            sim.reset_arm(&q);
-            for name in names {
-                let i = sim.object_index(name).expect("object");
-                // most on the table, some left parked out of view, some at the frame's edges
-                if rng.random_bool(0.8) {
-                    let pose = Pose::from_parts(
-                        nalgebra::Translation3::new(
-                            rng.random_range(-1.3..-0.1),
-                            rng.random_range(-0.9..0.6),
-                            rng.random_range(0.6..0.9),
-                        ),
-                        nalgebra::UnitQuaternion::from_euler_angles(
-                            rng.random_range(-1.5..1.5),
-                            rng.random_range(-1.5..1.5),
-                            rng.random_range(-3.0..3.0),
-                        ),
-                    );
-                    sim.set_object_pose(i, &pose);
-                }
-            }
-            let hand = Pose::from_parts(
-                nalgebra::Translation3::new(
-                    rng.random_range(-1.0..0.0),
-                    rng.random_range(-1.6..0.4),
-                    rng.random_range(0.7..1.4),
-                ),
-                nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, rng.random_range(-1.0..1.0)),
-            );
-            sim.set_human_hand(&hand);
-            sim.forward();
+            random_state(&mut sim, &mut rng);
             let want = reference(&mut reference_renderer, &mut sim.data);
             let got = sim.render_depth().expect("depth");
             let r = sim.renderers.depth.as_ref().expect("depth renderer");
@@ -537,5 +710,84 @@ mod tests {
         // the comparison covered frustum culling and frames that change
         assert!(dropped_some, "no state had a geom outside the view");
         assert!(moving_pixels > 10_000, "the random states hardly changed the frame ({moving_pixels} pixels)");
+    }
+
+    #[test]
+    fn a_window_of_the_depth_frame_equals_the_whole_frame_there_bit_for_bit() {
+        let mut sim = Sim::load(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/table_clearing.xml")).expect("scene");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let (mut compared, mut culled) = (0usize, 0usize);
+        for k in 0..40 {
+            random_state(&mut sim, &mut rng);
+            let whole = sim.render_depth().expect("depth");
+            let drawn_whole = sim.renderers.depth.as_ref().expect("renderer").scene.ngeom();
+            // windows of every size, at the frame's edges too, one pixel alone, and one reaching
+            // right by a projector's shadow
+            let mut windows = vec![DepthWindow { u0: 5, u1: 6, v0: 7, v1: 8, shadow_px_m: 0.0 }];
+            for _ in 0..3 {
+                let (u0, v0) = (rng.random_range(0..DEPTH_W), rng.random_range(0..DEPTH_H));
+                let (u1, v1) = (rng.random_range(u0 + 1..=DEPTH_W), rng.random_range(v0 + 1..=DEPTH_H));
+                windows.push(DepthWindow { u0, u1, v0, v1, shadow_px_m: 0.0 });
+            }
+            windows.push(DepthWindow { u0: 24, u1: 274, v0: 0, v1: 193, shadow_px_m: 21.6 });
+            for w in windows {
+                let part = sim.render_depth_within(w).expect("window");
+                let r = sim.renderers.depth.as_ref().expect("renderer");
+                let rect = r.last.as_ref().expect("last frame").1;
+                assert!(rect.u0 == w.u0 && rect.v0 == w.v0 && rect.v1 == w.v1 && rect.u1 >= w.u1, "{w:?}: {rect:?}");
+                culled += drawn_whole.saturating_sub(r.scene.ngeom()) as usize;
+                for (i, (a, b)) in part.data.iter().zip(&whole.data).enumerate() {
+                    let (u, v) = (i % DEPTH_W, i / DEPTH_W);
+                    let inside = (rect.u0..rect.u1).contains(&u) && (rect.v0..rect.v1).contains(&v);
+                    let want = if inside { b.to_bits() } else { 0 };
+                    assert_eq!(a.to_bits(), want, "state {k}, window {w:?}: pixel ({u}, {v}) {a} against {b}");
+                    compared += (inside && *b > 0.0) as usize;
+                }
+            }
+        }
+        assert!(compared > 1_000_000, "only {compared} pixels with depth compared");
+        assert!(culled > 100, "windows dropped only {culled} geoms");
+    }
+
+    #[test]
+    fn snapped_poses_move_the_depth_frame_by_microns_and_a_still_scene_is_reused() {
+        let mut sim = Sim::load(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/table_clearing.xml")).expect("scene");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let (mut surface, mut flipped, mut valid, mut over_50um) = (0usize, 0usize, 0usize, 0usize);
+        for _ in 0..30 {
+            random_state(&mut sim, &mut rng);
+            let snapped = sim.render_depth().expect("snapped");
+            sim.renderers.depth.as_mut().expect("renderer").snap = false;
+            let exact = sim.render_depth().expect("exact");
+            sim.renderers.depth.as_mut().expect("renderer").snap = true;
+            for (a, b) in snapped.data.iter().zip(&exact.data) {
+                valid += (*b > 0.0) as usize;
+                let d = (a - b).abs();
+                if d > 0.01 {
+                    // a pixel on an outline that went to the surface behind
+                    flipped += 1;
+                } else if d > 0.0 {
+                    surface += 1;
+                    over_50um += (d > 5e-5) as usize;
+                }
+            }
+        }
+        // a grid of 7.6 µm: surfaces move by microns (more only where a ray grazes them: a
+        // can's side seen from above), outlines by a pixel at a few of their pixels
+        eprintln!("valid {valid}, changed {surface}, over 50 µm {over_50um}, changed surface {flipped}");
+        assert!((over_50um as f64) < 5e-4 * valid as f64, "{over_50um} of {valid} pixels moved over 50 µm");
+        assert!((flipped as f64) < 1e-4 * valid as f64, "{flipped} of {valid} pixels changed surface");
+        assert!(surface > 0, "snapping changed nothing: the test compares nothing");
+        // the arm held still within the grid: the frame is the last one again, bit for bit
+        let q = sim.arm_q();
+        let before = sim.render_depth().expect("depth");
+        let drawn = sim.depth_frame_counts().drawn;
+        let mut q2 = q;
+        q2[0] += 1e-7;
+        sim.reset_arm(&q2);
+        sim.forward();
+        let after = sim.render_depth().expect("depth");
+        assert_eq!(sim.depth_frame_counts().drawn, drawn, "a 0.1 µrad move was drawn again");
+        assert!(before.data.iter().zip(&after.data).all(|(a, b)| a.to_bits() == b.to_bits()));
     }
 }

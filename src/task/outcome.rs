@@ -254,6 +254,24 @@ pub struct StageProfile {
     /// Of them, the ones drawn (the others were the last frame again: nothing in view moved).
     #[serde(default)]
     pub depth_frames_drawn: u64,
+    /// With [`crate::task::RunOptions::verify_frames`]: the frames checked against a fresh
+    /// whole render.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth_frames_verified: Option<FrameCheck>,
+    /// Where the physics time went, by MuJoCo's stage timers (absent in records from before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics_stages: Option<crate::sim::PhysicsStages>,
+}
+
+/// Depth frames checked against a fresh whole render of the same state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct FrameCheck {
+    /// Frames checked (every frame of the run).
+    pub checked: u64,
+    /// Of them, frames that were the last frame again (not drawn).
+    pub reused: u64,
+    /// Of them, frames that differed from the fresh render in any bit of the pixels read.
+    pub mismatched: u64,
 }
 
 #[cfg(test)]

@@ -82,6 +82,8 @@ pub struct Perception {
     moving: bool,
     background_frames_seen: usize,
     regions: Vec<SeenRegion>,
+    /// The part of the clean frame the sensor reads for the detector's read region.
+    window: Option<crate::sim::DepthWindow>,
 }
 
 impl Perception {
@@ -96,6 +98,7 @@ impl Perception {
             moving: false,
             background_frames_seen: 0,
             regions: Vec::new(),
+            window: None,
         }
     }
 
@@ -158,6 +161,8 @@ impl Perception {
         let bg = crate::perception::Background::from_frames(&self.background_frames).map_err(RunError::Background)?;
         let det = crate::perception::Detector::new(crate::perception::DetectorParams::default(), self.calib, bg)
             .map_err(RunError::Detector)?;
+        let k = self.calib.intrinsics;
+        self.window = self.sensor.window_for(det.read_region(), k.width, k.height);
         self.detector = Some(det);
         self.background_frames.clear();
         Ok(())
@@ -211,6 +216,12 @@ impl Perception {
     /// before the background is learnt.
     pub fn read_region(&self) -> Option<&[(usize, usize)]> {
         self.detector.as_ref().map(|d| d.read_region())
+    }
+
+    /// The part of the clean frame the next frame is read from: once the background is learnt,
+    /// what the sensor reads for the detector's read region; `None` (the whole frame) before.
+    pub fn clean_window(&self) -> Option<crate::sim::DepthWindow> {
+        self.window
     }
 
     /// True when the last frame held a foreground component of object size that is still

@@ -44,6 +44,10 @@ pub struct RunOptions {
     pub verbose: bool,
     /// Wall-clock limit, s (a hang guard).
     pub wall_limit_s: f64,
+    /// Also draw every depth frame whole and afresh and check that the frame the detector read
+    /// (a frame reused, a window) equals it bit for bit; the counts go to the profile. About
+    /// twice the rendering time: a check, not a mode to run trials in.
+    pub verify_frames: bool,
     /// Show the run in the viewer's window (feature `viewer`; see [`crate::sim::watch`]).
     #[cfg(feature = "viewer")]
     pub viewer: Option<crate::sim::ViewerLink>,
@@ -133,6 +137,7 @@ impl<'a> World<'a> {
     fn load(scn: &Scenario, opts: &'a RunOptions, observer: &'a mut dyn Observer) -> Result<(Self, Motion), RunError> {
         let bodies: Vec<_> = scn.objects.iter().map(|o| o.body.clone()).collect();
         let mut sim = Sim::load_with_objects(&opts.scene, &bodies)?;
+        sim.verify_depth_frames(opts.verify_frames);
         let arm = ArmModel::from_urdf_file(&opts.urdf)?;
         let calib = CameraCalibration::load(&opts.calibration)?;
         let perception = Perception::new(calib, scn.noise, scn.seed);
@@ -179,10 +184,14 @@ impl<'a> World<'a> {
     }
 
     /// Renders a depth frame at `t` and lets the detector read it; a copy of the frame too
-    /// when `keep` (for the video).
+    /// when `keep` (for the video). Only the pixels the detector's reading is made from are
+    /// rendered, except for a frame kept (the video shows it whole).
     fn camera(&mut self, t: f64, machine: &Machine, keep: bool) -> Result<(FrameNews, Option<DepthImage>), RunError> {
         let t0 = Instant::now();
-        let frame = self.sim.render_depth()?;
+        let frame = match self.perception.clean_window() {
+            Some(w) if !keep => self.sim.render_depth_within(w)?,
+            _ => self.sim.render_depth()?,
+        };
         self.prof.render_s += t0.elapsed().as_secs_f64();
         let kept = keep.then(|| frame.clone());
         let q = self.sim.arm_q();
@@ -354,6 +363,15 @@ fn finish(mut w: World, machine: &Machine, wall0: Instant) -> RunReport {
     prof.plan_s = machine.planning_s();
     let counts = w.sim.depth_frame_counts();
     (prof.depth_frames, prof.depth_frames_drawn) = (counts.frames, counts.drawn);
+    if w.opts.verify_frames {
+        prof.depth_frames_verified = Some(crate::task::outcome::FrameCheck {
+            checked: counts.verified,
+            // a checked frame's own draw is not counted: the frames not drawn were reused
+            reused: counts.frames - counts.drawn,
+            mismatched: counts.mismatched,
+        });
+    }
+    prof.physics_stages = Some(w.sim.physics_stages());
     let accounted = prof.physics_s + prof.render_s + prof.noise_s + prof.detect_s + prof.plan_s + prof.gif_s;
     prof.other_s = (report.wall_time_s - accounted).max(0.0);
     report.profile = prof;

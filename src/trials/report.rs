@@ -216,6 +216,13 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
         mp.plan_s += p.plan_s;
         mp.gif_s += p.gif_s;
         mp.other_s += p.other_s;
+        // frame counts are totals over the batch; the physics stages are summed, then averaged
+        mp.depth_frames += p.depth_frames;
+        mp.depth_frames_drawn += p.depth_frames_drawn;
+        if let Some(ps) = &p.physics_stages {
+            let m = mp.physics_stages.get_or_insert_with(Default::default);
+            m.add(ps);
+        }
         for o in &r.objects {
             let k = per_kind.entry(o.kind.clone()).or_default();
             k.objects += 1;
@@ -244,6 +251,10 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
         &mut mp.other_s,
     ] {
         *x /= nf;
+    }
+    let timed = records.iter().filter(|r| r.profile.physics_stages.is_some()).count();
+    if let Some(m) = mp.physics_stages.as_mut() {
+        m.scale(1.0 / timed.max(1) as f64);
     }
     for k in per_kind.values_mut() {
         k.rate = if k.objects > 0 { k.in_bin as f64 / k.objects as f64 } else { 0.0 };
@@ -349,6 +360,31 @@ pub fn to_markdown(s: &Summary) -> String {
         "| mean wall time by stage (s) | physics {:.2}, rendering {:.2}, noise {:.2}, detection {:.2}, planning {:.2}, gif {:.2}, other {:.2} |\n",
         p.physics_s, p.render_s, p.noise_s, p.detect_s, p.plan_s, p.gif_s, p.other_s
     ));
+    if p.depth_frames > 0 {
+        let reused = p.depth_frames.saturating_sub(p.depth_frames_drawn);
+        let per_drawn = p.render_s * s.n as f64 / p.depth_frames_drawn.max(1) as f64;
+        o.push_str(&format!(
+            "| depth frames reused (nothing in view moved) / rendering per frame drawn | {reused} of {} ({:.1}%) / {:.2} ms |\n",
+            p.depth_frames,
+            100.0 * reused as f64 / p.depth_frames as f64,
+            per_drawn * 1e3
+        ));
+    }
+    if let Some(ps) = &p.physics_stages {
+        o.push_str(&format!(
+            "| mean physics time by MuJoCo stage (s) | solver {:.2}, collision {:.2} (broad {:.2}, narrow {:.2}), constraints made {:.2}, kinematics {:.2}, velocity {:.2}, actuation {:.2}, integration {:.2}; {:.0} steps |\n",
+            ps.solver_s,
+            ps.collision_broad_s + ps.collision_narrow_s,
+            ps.collision_broad_s,
+            ps.collision_narrow_s,
+            ps.make_constraints_s,
+            ps.kinematics_s,
+            ps.velocity_s,
+            ps.actuation_s,
+            ps.advance_s,
+            ps.steps as f64
+        ));
+    }
     o.push_str(&format!("| unexpected contacts | {} |\n", s.unexpected_contacts));
     let c = &s.contacts;
     let by: Vec<String> = c.episodes_by_touched.iter().map(|(k, v)| format!("{k} {v}")).collect();

@@ -26,6 +26,11 @@ pub const MOVED_M: f64 = 0.005;
 pub const SETTLE_S: f64 = 1.0;
 /// A lifted object is lost when it comes back down within this of the table, m.
 const LOST_BELOW_M: f64 = 0.02;
+/// The object in the hand counts as carried, and what it strikes as struck by the robot, once it
+/// is this far above its resting height, m.
+const CARRIED_LIFT_M: f64 = 0.01;
+/// The robot part named for a contact of the carried object with another object.
+const CARRIED: &str = "CarriedObject";
 
 /// An unexpected touch of an object under way: where the object stood when it began.
 #[derive(Debug, Clone, Copy)]
@@ -95,6 +100,13 @@ pub struct ScoredObject {
     pub in_bin_now: bool,
     /// Where it is now (base frame, m).
     pub position_now: Vec3,
+}
+
+impl ScoredObject {
+    /// Height of its centre standing upright on the table, m.
+    fn rest_z(&self) -> f64 {
+        crate::task::scenario::TABLE_TOP_Z + self.shape.height() / 2.0
+    }
 }
 
 /// The scorer of one run.
@@ -191,8 +203,7 @@ impl Scorer {
     pub fn object_on_table(&self, sim: &Sim, k: usize) -> bool {
         let o = &self.objects[k];
         let p = sim.object_pose_truth(o.sim_index).translation.vector;
-        let h = o.shape.height() / 2.0;
-        (p.z - (crate::task::scenario::TABLE_TOP_Z + h)).abs() < 0.02
+        (p.z - o.rest_z()).abs() < 0.02
             && p.x > crate::task::scenario::TABLE_X.0
             && p.x < crate::task::scenario::TABLE_X.1
             && p.y > crate::task::scenario::TABLE_Y.0
@@ -318,6 +329,7 @@ impl Scorer {
             let part = match robot.as_str() {
                 "Finger" => "the fingers",
                 "Palm" => "the palm",
+                CARRIED => "the object in the hand",
                 _ => "the arm",
             };
             let what = format!("knocked by {part} at {t:.1} s (moved {:.0} mm){}", d * 1e3, doing(*t));
@@ -387,7 +399,7 @@ impl Scorer {
             let lift = self.objects[k].max_lift_m;
             let handled = Some(k) == self.handling;
             let released = self.objects[k].released_over_bin;
-            let table_z = crate::task::scenario::TABLE_TOP_Z + self.objects[k].shape.height() / 2.0;
+            let table_z = self.objects[k].rest_z();
             let h = &mut self.history[k];
             if handled && lift > 0.05 && !released && h.lost_t.is_none() && p.z - table_z < LOST_BELOW_M {
                 h.lost_t = Some(t);
@@ -434,26 +446,40 @@ impl Observer for Scorer {
 
     fn on_step(&mut self, sim: &Sim) {
         let t = sim.time();
-        for o in &mut self.objects {
+        let handling = self.handling;
+        for (k, o) in self.objects.iter_mut().enumerate() {
             let p = sim.object_pose_truth(o.sim_index).translation.vector;
             o.in_bin_now = in_bin(&p);
             o.position_now = p;
-            let lift = p.z - (crate::task::scenario::TABLE_TOP_Z + o.shape.height() / 2.0);
-            if lift > o.max_lift_m && p.x > -1.0 {
+            let lift = p.z - o.rest_z();
+            // lifted by the robot, not carried in by the person
+            if lift > o.max_lift_m && p.x > -1.0 && Some(k) == handling {
                 o.max_lift_m = lift;
             }
         }
         let allowed_sim =
             if t <= self.touch_allowed_until { self.touch_allowed.map(|k| self.objects[k].sim_index) } else { None };
+        // the object in the hand once it is off its support: what it strikes, the robot strikes
+        let carried_sim = allowed_sim.filter(|&i| {
+            self.objects
+                .iter()
+                .find(|o| o.sim_index == i)
+                .is_some_and(|o| o.position_now.z - o.rest_z() > CARRIED_LIFT_M)
+        });
         let mut pairs = BTreeSet::new();
         let mut touching: BTreeSet<usize> = BTreeSet::new();
         for c in sim.contact_classes() {
+            use crate::sim::ContactSide::{Robot, World};
+            let is_carried = |g: GeomClass| matches!(g, GeomClass::Object(i) if Some(i) == carried_sim);
+            let is_object = |g: GeomClass| matches!(g, GeomClass::Object(_));
             let (r, w) = match (c.0.side(), c.1.side()) {
-                (crate::sim::ContactSide::Robot, crate::sim::ContactSide::World) => (c.0, c.1),
-                (crate::sim::ContactSide::World, crate::sim::ContactSide::Robot) => (c.1, c.0),
+                (Robot, World) => (Some(c.0), c.1),
+                (World, Robot) => (Some(c.1), c.0),
+                (World, World) if is_carried(c.0) && is_object(c.1) => (None, c.1),
+                (World, World) if is_carried(c.1) && is_object(c.0) => (None, c.0),
                 _ => continue,
             };
-            let hand = matches!(r, GeomClass::Finger | GeomClass::Palm);
+            let hand = matches!(r, Some(GeomClass::Finger | GeomClass::Palm));
             if let GeomClass::Object(i) = w
                 && hand
                 && Some(i) == allowed_sim
@@ -476,7 +502,10 @@ impl Observer for Scorer {
             };
             let key = (c.2, c.3);
             pairs.insert(key);
-            let robot = format!("{r:?}");
+            let robot = match r {
+                Some(r) => format!("{r:?}"),
+                None => CARRIED.to_string(),
+            };
             let other = match object {
                 Some(k) => self.names.get(k).cloned().unwrap_or_else(|| format!("{w:?}")),
                 None => format!("{w:?}"),

@@ -30,6 +30,7 @@ pub use surface::NoiseBuffers;
 use super::image::DepthImage;
 use super::intrinsics::Intrinsics;
 use frame::{Frame, Kernel};
+use model::MAX_SHIFT_PX;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -83,6 +84,23 @@ impl std::str::FromStr for NoiseKind {
     }
 }
 
+/// The clean pixels a part of the noisy frame is made from ([`KinectNoise::clean_support`]):
+/// the columns `u0..u1` of the rows `v0..v1` (row 0 at the top), and to their right every pixel
+/// that can shade one of them (a pixel at depth z shades `shadow_px_m / z` columns to its left).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CleanSupport {
+    /// First column.
+    pub u0: usize,
+    /// One past the last column.
+    pub u1: usize,
+    /// First row.
+    pub v0: usize,
+    /// One past the last row.
+    pub v1: usize,
+    /// `fx·b`, px·m (0: no shadow).
+    pub shadow_px_m: f64,
+}
+
 /// A simulated Kinect v1 depth sensor applied to clean rendered frames.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KinectNoise {
@@ -133,6 +151,26 @@ impl KinectNoise {
         spans: &[(usize, usize)],
     ) -> DepthImage {
         self.apply_on(clean, rng, buf, Some(spans), Kernel::best())
+    }
+
+    /// The clean pixels [`Self::apply_within`] reads for the output `spans` of a `w`×`h` frame:
+    /// those of the rectangle it returns, and to its right the pixels whose projector shadow can
+    /// fall on one of them. The rectangle is the spans' bounding box grown by the largest lateral
+    /// shift ([`MAX_SHIFT_PX`]: a pixel's lateral source) and one pixel more (the normals of those
+    /// sources look one pixel to each side, up and down); the shadow's reach is `fx·b` px·m (a
+    /// pixel at depth z shades at most `fx·b/z` columns to its left, on its own row; 0 with the
+    /// shadow off). `None` when the spans hold no pixel.
+    pub fn clean_support(&self, spans: &[(usize, usize)], w: usize, h: usize) -> Option<CleanSupport> {
+        let grow = MAX_SHIFT_PX as usize + 1;
+        let (u0, u1, v0, v1) = super::image::span_bounds(spans, w, h)?;
+        let fb = self.intrinsics.fx * self.params.baseline_m;
+        Some(CleanSupport {
+            u0: u0.saturating_sub(grow),
+            u1: (u1 + grow).min(w),
+            v0: v0.saturating_sub(grow),
+            v1: (v1 + grow).min(h),
+            shadow_px_m: if self.params.shadow && fb > 0.0 { fb } else { 0.0 },
+        })
     }
 
     /// [`Self::apply_within`] (`spans`; `None`: every pixel) with the per-pixel loop of `kernel`
