@@ -102,10 +102,11 @@ pub(super) fn print_summary(s: &report::Summary) {
         _ => "n/a".into(),
     };
     println!(
-        "detection error: {}; tcp error grasp: {}; throw: {}",
+        "detection error: {}; tcp error grasp: {}; throw: {}; slip in the hand: {}",
         mm(&s.detection_error_m),
         mm(&s.tcp_error_grasp_m),
-        mm(&s.tcp_error_throw_m)
+        mm(&s.tcp_error_throw_m),
+        mm(&s.carry_slip_m)
     );
     println!("trials per minute: {:.2}; unexpected contacts: {}", s.trials_per_minute, s.unexpected_contacts);
     let c = &s.contacts;

@@ -475,6 +475,14 @@ impl Sim {
         self.data.forward();
     }
 
+    /// Sets object `i`'s linear velocity (m/s), its spin to zero (scenario set-up and tests).
+    pub fn set_object_velocity(&mut self, i: usize, v: &Vec3) {
+        let o = self.h.objects[i].clone();
+        let q = self.data.qvel_mut();
+        q[o.qvel..o.qvel + 3].copy_from_slice(&[v.x, v.y, v.z]);
+        q[o.qvel + 3..o.qvel + 6].fill(0.0);
+    }
+
     // ---- the person's hand that brings objects (mocap) ----------------------------------
 
     /// Moves the mocap "human hand" to `pose`.

@@ -546,6 +546,7 @@ mod tests {
             detection_error_m: None,
             tcp_error_grasp_m: None,
             tcp_error_throw_m: None,
+            carry_slip_m: None,
             planning_ms: vec![],
             planners: vec![],
             grasps: vec![],

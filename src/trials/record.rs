@@ -32,6 +32,11 @@ pub struct ObjectRecord {
     /// tcp error at the throw point, m.
     #[serde(default)]
     pub tcp_error_throw_m: Option<f64>,
+    /// How far the object's centre moved in the hand (in the tcp's frame) from when the hand
+    /// first carried it 1 cm clear of the table to the throw point, m: the grasp's slip and
+    /// creep through the lift and carry (scorer).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub carry_slip_m: Option<f64>,
     /// Planning times, ms (wall clock).
     #[serde(default)]
     pub planning_ms: Vec<f64>,

@@ -125,6 +125,8 @@ pub struct Summary {
     pub tcp_error_grasp_m: Percentiles,
     /// tcp error at the throw point, m.
     pub tcp_error_throw_m: Percentiles,
+    /// How far objects moved in the hand from the lift to the throw point, m.
+    pub carry_slip_m: Percentiles,
     /// Planning time per plan, ms.
     pub planning_ms: Percentiles,
     /// The objects' planned motions (reaches and throws) by the planner whose tree found them:
@@ -167,6 +169,7 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
     let mut object_failures_by_stage = BTreeMap::new();
     let mut per_kind: BTreeMap<String, KindStats> = BTreeMap::new();
     let (mut det, mut tg, mut tt, mut plan, mut wall, mut rtf) = (vec![], vec![], vec![], vec![], vec![], vec![]);
+    let mut slip = vec![];
     let mut overhead = vec![];
     let mut motions_by_planner: BTreeMap<String, usize> = BTreeMap::new();
     let mut mp = crate::task::StageProfile::default();
@@ -234,6 +237,7 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
             det.extend(o.detection_error_m);
             tg.extend(o.tcp_error_grasp_m);
             tt.extend(o.tcp_error_throw_m);
+            slip.extend(o.carry_slip_m);
             plan.extend(o.planning_ms.iter().copied());
             for k in &o.planners {
                 *motions_by_planner.entry(k.clone()).or_insert(0) += 1;
@@ -285,6 +289,7 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
         detection_error_m: Percentiles::of(&det),
         tcp_error_grasp_m: Percentiles::of(&tg),
         tcp_error_throw_m: Percentiles::of(&tt),
+        carry_slip_m: Percentiles::of(&slip),
         planning_ms: Percentiles::of(&plan),
         motions_by_planner,
         wall_time_s: Percentiles::of(&wall),
@@ -340,6 +345,7 @@ pub fn to_markdown(s: &Summary) -> String {
     o.push_str(&format!("| detection error at the grasp point | {} |\n", mm(&s.detection_error_m)));
     o.push_str(&format!("| tcp error at the grasp point | {} |\n", mm(&s.tcp_error_grasp_m)));
     o.push_str(&format!("| tcp error at the throw point | {} |\n", mm(&s.tcp_error_throw_m)));
+    o.push_str(&format!("| object's slip in the hand, lift to throw point | {} |\n", mm(&s.carry_slip_m)));
     if let (Some(a), Some(b)) = (s.planning_ms.median, s.planning_ms.p95) {
         o.push_str(&format!("| planning time | {a:.1} / {b:.1} ms |\n"));
     }
@@ -629,6 +635,7 @@ mod tests {
             detection_error_m: None,
             tcp_error_grasp_m: None,
             tcp_error_throw_m: None,
+            carry_slip_m: None,
             planning_ms: planners.iter().map(|_| 1.0).collect(),
             planners: planners.iter().map(|s| s.to_string()).collect(),
             grasps: vec![],

@@ -22,6 +22,11 @@ pub const BIN_RIM_Z: f64 = 0.10;
 
 /// An object moved farther than this counts as moved (knocked, or moved by something else), m.
 pub const MOVED_M: f64 = 0.005;
+/// An object faster than this was flung by a contact blow-up in the simulation, not thrown or
+/// carried, m/s. Measured: the fastest object of 40 default trials (seed 11) and of four
+/// replayed throw misses moved at 2.66 m/s (falling into the bin after release); a free fall
+/// of 1.8 m, three times the throw point's height above the floor, reaches 5.9 m/s.
+pub const EJECTED_M_S: f64 = 6.0;
 /// How long after a contact ends the object's motion is still put down to it, s.
 pub const SETTLE_S: f64 = 1.0;
 /// A lifted object is lost when it comes back down within this of the table, m.
@@ -72,6 +77,11 @@ pub fn true_grasp_point(shape: &ObjectShape, pose: &Pose) -> (Vec3, Vec3) {
     }
 }
 
+/// `p` (base frame) in the frame of the hand's tcp now.
+fn in_tcp_frame(sim: &Sim, p: &Vec3) -> Vec3 {
+    sim.tcp_pose_truth().inverse_transform_point(&nalgebra::Point3::from(*p)).coords
+}
+
 /// True when the point is inside the bin, below its rim.
 pub fn in_bin(p: &Vec3) -> bool {
     p.x > BIN_INNER_X.0 && p.x < BIN_INNER_X.1 && p.y > BIN_INNER_Y.0 && p.y < BIN_INNER_Y.1 && p.z < BIN_RIM_Z
@@ -94,12 +104,22 @@ pub struct ScoredObject {
     pub tcp_error_throw_m: Option<f64>,
     /// Highest the object ever was above the table while not in the person's hand, m.
     pub max_lift_m: f64,
+    /// Where it sat in the tcp's frame when the hand first carried it clear of its support
+    /// (the start of [`Self::carry_slip_m`]).
+    pub carried_from: Option<Vec3>,
+    /// How far it moved in the tcp's frame from then to the throw point, m.
+    pub carry_slip_m: Option<f64>,
     /// Released over the bin at least once.
     pub released_over_bin: bool,
     /// In the bin at the last step.
     pub in_bin_now: bool,
     /// Where it is now (base frame, m).
     pub position_now: Vec3,
+    /// The highest speed it reached, m/s.
+    pub peak_speed_m_s: f64,
+    /// When it first moved faster than anything in the cell can send it: its speed (m/s) and
+    /// the time (s). See [`EJECTED_M_S`].
+    pub ejected: Option<(f64, f64)>,
 }
 
 impl ScoredObject {
@@ -155,10 +175,14 @@ impl Scorer {
                     detection_error_m: None,
                     tcp_error_grasp_m: None,
                     tcp_error_throw_m: None,
+                    carried_from: None,
+                    carry_slip_m: None,
                     max_lift_m: 0.0,
                     released_over_bin: false,
                     in_bin_now: false,
                     position_now: Vec3::zeros(),
+                    peak_speed_m_s: 0.0,
+                    ejected: None,
                 })
                 .collect(),
             target_object: BTreeMap::new(),
@@ -241,6 +265,7 @@ impl Scorer {
                 detection_error_m: None,
                 tcp_error_grasp_m: None,
                 tcp_error_throw_m: None,
+                carry_slip_m: None,
                 planning_ms: vec![],
                 planners: vec![],
                 grasps: vec![],
@@ -259,6 +284,7 @@ impl Scorer {
             rec.detection_error_m = o.detection_error_m;
             rec.tcp_error_grasp_m = o.tcp_error_grasp_m;
             rec.tcp_error_throw_m = o.tcp_error_throw_m;
+            rec.carry_slip_m = o.carry_slip_m;
             for e in report.events.iter().filter(|e| e.target.is_some_and(|t| o.targets.contains(&t))) {
                 rec.planning_ms.extend(e.planning_ms);
                 rec.planners.extend(e.planner.clone());
@@ -274,7 +300,17 @@ impl Scorer {
                     .rev()
                     .find(|(t, _)| o.targets.contains(t))
                     .and_then(|(_, f)| f.clone());
-                let (stage, reason) = if o.targets.is_empty() {
+                let (stage, reason) = if let Some((v, t)) = o.ejected {
+                    let p = o.position_now;
+                    (
+                        F::SimulationUnstable,
+                        format!(
+                            "flung at {v:.1} m/s at {t:.1} s, faster than anything in the cell moves an object \
+                             (a contact blow-up in the simulation); ended at {:.2}, {:.2}, {:.2} m",
+                            p.x, p.y, p.z
+                        ),
+                    )
+                } else if o.targets.is_empty() {
                     (F::Detection, "never became a stable target".to_string())
                 } else if let Some((F::SimulationUnstable, r)) = &report.aborted {
                     (F::SimulationUnstable, r.clone())
@@ -451,6 +487,11 @@ impl Observer for Scorer {
             let p = sim.object_pose_truth(o.sim_index).translation.vector;
             o.in_bin_now = in_bin(&p);
             o.position_now = p;
+            let speed = sim.object_speed(o.sim_index);
+            o.peak_speed_m_s = o.peak_speed_m_s.max(speed);
+            if speed > EJECTED_M_S && o.ejected.is_none() {
+                o.ejected = Some((speed, t));
+            }
             let lift = p.z - o.rest_z();
             // lifted by the robot, not carried in by the person
             if lift > o.max_lift_m && p.x > -1.0 && Some(k) == handling {
@@ -466,6 +507,14 @@ impl Observer for Scorer {
                 .find(|o| o.sim_index == i)
                 .is_some_and(|o| o.position_now.z - o.rest_z() > CARRIED_LIFT_M)
         });
+        if let Some(k) = handling
+            && let Some(o) = self.objects.get_mut(k)
+            && o.carried_from.is_none()
+            && !o.released_over_bin
+            && o.position_now.z - o.rest_z() > CARRIED_LIFT_M
+        {
+            o.carried_from = Some(in_tcp_frame(sim, &o.position_now));
+        }
         let mut pairs = BTreeSet::new();
         let mut touching: BTreeSet<usize> = BTreeSet::new();
         for c in sim.contact_classes() {
@@ -575,7 +624,13 @@ impl Observer for Scorer {
                 let e = (tcp - throw_point).norm();
                 event.tcp_error_m = Some(e);
                 if let Some(&k) = self.target_object.get(&target) {
-                    self.objects[k].tcp_error_throw_m.get_or_insert(e);
+                    let o = &mut self.objects[k];
+                    o.tcp_error_throw_m.get_or_insert(e);
+                    if let Some(from) = o.carried_from
+                        && !o.released_over_bin
+                    {
+                        o.carry_slip_m = Some((in_tcp_frame(sim, &o.position_now) - from).norm());
+                    }
                     self.objects[k].released_over_bin = true;
                     event.object = Some(sim.objects()[self.objects[k].sim_index].name.clone());
                 }

@@ -109,6 +109,10 @@ fn fixed_seed_trials_are_not_worse_than_the_committed_baseline_and_are_determini
         assert_eq!(planners.len(), o["planning_ms"].as_array().map_or(0, |p| p.len()), "one planner a plan: {o}");
         if o["in_bin"] == true {
             assert!(planners.len() >= 2, "a reach and a throw: {o}");
+            // the grasp held it through the lift and the carry: over 80 carried objects of 40
+            // default trials (seed 21) it moved 0.75 mm in the hand at the median, 4.3 mm at most
+            let slip = o["carry_slip_m"].as_f64().expect("a carried object's slip is recorded");
+            assert!((0.0..0.010).contains(&slip), "moved {slip} m in the hand: {o}");
         }
         for k in planners {
             let k = k.as_str().unwrap_or_default().to_string();
@@ -322,4 +326,47 @@ fn a_batch_stopped_by_sigterm_records_no_crash_and_resumes_every_trial() {
     assert_eq!(idx, vec![0, 1, 2, 3], "every trial once");
     assert_eq!(crashes(&lines), 0);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An object flung faster than anything in the cell moves one (a contact blow-up) is scored as
+/// the simulation's failure, with its speed, not as a missed throw or a lost detection.
+#[test]
+fn an_object_flung_by_a_blow_up_is_scored_unstable_with_its_speed() {
+    use kinect_grasp::math::Vec3;
+    use kinect_grasp::sim::Sim;
+    use kinect_grasp::task::outcome::Observer;
+    use kinect_grasp::task::{FailureStage, RunReport, ScenarioFile};
+    use kinect_grasp::trials::record::CauseKind;
+    use kinect_grasp::trials::scoring::{EJECTED_M_S, Scorer};
+
+    let scn = ScenarioFile::paper_experiment(1).resolve();
+    let bodies: Vec<_> = scn.objects.iter().map(|o| o.body.clone()).collect();
+    let mut sim = Sim::load_with_objects(scene_path(), &bodies).expect("builds");
+    let mut scorer = Scorer::for_scenario(&scn);
+    scorer.on_start(&sim);
+    let (fast, slow) = (0, 1);
+    let index = |k: usize| sim.object_index(&bodies[k].name).expect("built");
+    let (fast_i, slow_i) = (index(fast), index(slow));
+    for (k, i, x) in [(fast, fast_i, -0.62), (slow, slow_i, -0.70)] {
+        let pose = kinect_grasp::task::scenario::table_pose(&bodies[k].shape, x, 0.0, 0.0);
+        sim.set_object_pose(i, &pose);
+    }
+    // the first flung at 9 m/s, the second pushed at 2 m/s (a throw's speed)
+    sim.set_object_velocity(fast_i, &Vec3::new(6.0, 0.0, 6.7));
+    sim.set_object_velocity(slow_i, &Vec3::new(0.0, 2.0, 0.0));
+    for _ in 0..50 {
+        sim.step(1).expect("stable");
+        scorer.on_step(&sim);
+    }
+    let objs = scorer.objects();
+    let (v, t) = objs[fast].ejected.expect("the flung object is seen as ejected");
+    assert!(v > EJECTED_M_S && t < 0.01, "ejected at {v} m/s at {t} s");
+    assert!(objs[slow].ejected.is_none() && objs[slow].peak_speed_m_s > 1.5, "{:?}", objs[slow]);
+    let records = scorer.object_records(&scn, &RunReport::default());
+    let r = &records[fast];
+    assert_eq!(r.failure_stage, Some(FailureStage::SimulationUnstable));
+    let why = r.reason.as_deref().unwrap_or_default();
+    assert!(why.starts_with("flung at 8.") || why.starts_with("flung at 9."), "{why}");
+    assert_eq!(r.cause.as_ref().map(|c| c.kind), Some(CauseKind::Unstable));
+    assert_eq!(records[slow].failure_stage, Some(FailureStage::Detection), "{:?}", records[slow]);
 }
