@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 /// 3be2779 493/500 = 0.986, at 668756d 492/500 = 0.984, at 1d455a5 491/500 = 0.982, at e4b14ba
 /// 489/500 = 0.978, at 13a89f0 461/500 = 0.922). The gate's own 30 trials (that batch's first
 /// 30) scored 30/30 at f7cd8e3 and at cf7f25d; the floor is 0.942, i.e. 29 of 30 (28 of 30 is
-/// 0.933). At e424467 (the depth window, reused frames, sleeping objects) it was 491/500 =
+/// 0.933). At 41a749a (the depth window, reused frames, sleeping objects) it was 491/500 =
 /// 0.982 (Wilson 95 %: 0.966..0.991; 4 trials worse and 2 better than 7c37188, McNemar p =
 /// 0.69), the gate's 30 trials unchanged; the floor is now 0.932, i.e. 28 of 30.
 const RATE_500: f64 = 0.982;
