@@ -35,7 +35,8 @@ impl CollisionWorld {
         let co = &self.obstacles[c.object.0];
         let w = s.poses[self.tcp_link] * c.tcp_from_object * co.local;
         let cp = pose_to_parry(&w);
-        let (cbb_o, cbb) = (co.hull.world_aabb(&w, m_obstacles), co.hull.world_aabb(&w, margin));
+        let cbb = co.hull.world_aabb(&w, margin);
+        let cbb_o = if m_obstacles > margin { co.hull.world_aabb(&w, m_obstacles) } else { cbb };
         for (j, o) in self.obstacles.iter().enumerate() {
             if j == c.object.0 || cfg.carried_support == Some(ObstacleId(j)) || !cbb_o.intersects(&o.aabb) {
                 continue;

@@ -42,14 +42,13 @@ impl KinectSensor {
     /// `w`×`h` frame: with the noise, its [`KinectNoise::clean_support`]; without, the spans'
     /// bounding box. `None` when the spans hold no pixel.
     pub fn window_for(&self, spans: &[(usize, usize)], w: usize, h: usize) -> Option<DepthWindow> {
-        let s = match &self.noise {
-            Some(n) => n.clean_support(spans, w, h)?,
+        match &self.noise {
+            Some(n) => n.clean_support(spans, w, h),
             None => {
                 let (u0, u1, v0, v1) = span_bounds(spans, w, h)?;
-                CleanSupport { u0, u1, v0, v1, shadow_px_m: 0.0 }
+                Some(CleanSupport { u0, u1, v0, v1, shadow_px_m: 0.0 })
             }
-        };
-        Some(DepthWindow { u0: s.u0, u1: s.u1, v0: s.v0, v1: s.v1, shadow_px_m: s.shadow_px_m })
+        }
     }
 
     /// [`Self::read`] for a reader that looks only at the columns `spans[v].0..spans[v].1` of

@@ -220,7 +220,7 @@ impl DepthRenderer {
         let vp = MjrRectangle::new(0, 0, DEPTH_W as i32, DEPTH_H as i32);
         self.scene.update(data, &self.option, &self.perturb, &mut self.camera);
         let z_near = keep_depth_writers_in(&mut self.scene, Rect::FULL);
-        let rect = window.map_or(Rect::FULL, |w| w.rect(z_near));
+        let rect = window.map_or(Rect::FULL, |w| window_rect(&w, z_near));
         let key = CameraKey::of(&self.scene);
         let geom_static = &self.geom_static;
         let is_static =
@@ -298,39 +298,25 @@ impl DepthRenderer {
     }
 }
 
-/// The part of the depth frame a reader looks at: the columns `u0..u1` of the rows `v0..v1`
-/// (row 0 at the top), and, to their right, as many more columns as a Kinect projector's shadow
-/// can reach into them from there: a pixel at depth z shades at most `shadow_px_m / z` columns
-/// to its left (`shadow_px_m` = fx·b, px·m; 0 for none).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DepthWindow {
-    /// First column.
-    pub u0: usize,
-    /// One past the last column.
-    pub u1: usize,
-    /// First row.
-    pub v0: usize,
-    /// One past the last row.
-    pub v1: usize,
-    /// The shadow's reach times depth, px·m.
-    pub shadow_px_m: f64,
-}
+/// The part of the depth frame a reader looks at: the noise model's clean support (the columns
+/// `u0..u1` of the rows `v0..v1`, row 0 at the top, and to their right as many more columns as
+/// a Kinect projector's shadow can reach into them from there: a pixel at depth z shades at
+/// most `shadow_px_m / z` columns to its left; `shadow_px_m` = fx·b, px·m, 0 for none).
+pub type DepthWindow = crate::camera::CleanSupport;
 
-impl DepthWindow {
-    /// The pixels to draw when nothing in view is nearer than `z_near` (m; 0: no bound): the
-    /// window widened right by `⌈shadow_px_m / z_near⌉ + 1` columns, within the frame (an
-    /// empty window: the whole frame).
-    fn rect(&self, z_near: f32) -> Rect {
-        let reach = if self.shadow_px_m <= 0.0 {
-            0
-        } else if z_near > 0.0 {
-            ((self.shadow_px_m / (2.0 * z_near as f64)).ceil() as usize).saturating_add(1)
-        } else {
-            DEPTH_W
-        };
-        let (u1, v1) = (self.u1.saturating_add(reach).min(DEPTH_W), self.v1.min(DEPTH_H));
-        if self.u0 >= u1 || self.v0 >= v1 { Rect::FULL } else { Rect { u0: self.u0, u1, v0: self.v0, v1 } }
-    }
+/// The pixels of `w` to draw when nothing in view is nearer than `z_near` (m; 0: no bound):
+/// the window widened right by `⌈shadow_px_m / (2·z_near)⌉ + 1` columns, within the frame (an
+/// empty window: the whole frame).
+fn window_rect(w: &DepthWindow, z_near: f32) -> Rect {
+    let reach = if w.shadow_px_m <= 0.0 {
+        0
+    } else if z_near > 0.0 {
+        ((w.shadow_px_m / (2.0 * z_near as f64)).ceil() as usize).saturating_add(1)
+    } else {
+        DEPTH_W
+    };
+    let (u1, v1) = (w.u1.saturating_add(reach).min(DEPTH_W), w.v1.min(DEPTH_H));
+    if w.u0 >= u1 || w.v0 >= v1 { Rect::FULL } else { Rect { u0: w.u0, u1, v0: w.v0, v1 } }
 }
 
 /// A rectangle of pixels of the depth frame: columns `u0..u1`, rows `v0..v1` (row 0 at the top).

@@ -127,6 +127,11 @@ impl ScoredObject {
     fn rest_z(&self) -> f64 {
         crate::task::scenario::TABLE_TOP_Z + self.shape.height() / 2.0
     }
+
+    /// True when it is now more than [`CARRIED_LIFT_M`] above its resting height.
+    fn lifted_clear(&self) -> bool {
+        self.position_now.z - self.rest_z() > CARRIED_LIFT_M
+    }
 }
 
 /// The scorer of one run.
@@ -498,20 +503,15 @@ impl Observer for Scorer {
                 o.max_lift_m = lift;
             }
         }
-        let allowed_sim =
-            if t <= self.touch_allowed_until { self.touch_allowed.map(|k| self.objects[k].sim_index) } else { None };
+        let allowed = self.touch_allowed.filter(|_| t <= self.touch_allowed_until);
+        let allowed_sim = allowed.map(|k| self.objects[k].sim_index);
         // the object in the hand once it is off its support: what it strikes, the robot strikes
-        let carried_sim = allowed_sim.filter(|&i| {
-            self.objects
-                .iter()
-                .find(|o| o.sim_index == i)
-                .is_some_and(|o| o.position_now.z - o.rest_z() > CARRIED_LIFT_M)
-        });
+        let carried_sim = allowed.filter(|&k| self.objects[k].lifted_clear()).map(|k| self.objects[k].sim_index);
         if let Some(k) = handling
             && let Some(o) = self.objects.get_mut(k)
             && o.carried_from.is_none()
             && !o.released_over_bin
-            && o.position_now.z - o.rest_z() > CARRIED_LIFT_M
+            && o.lifted_clear()
         {
             o.carried_from = Some(in_tcp_frame(sim, &o.position_now));
         }
@@ -631,8 +631,8 @@ impl Observer for Scorer {
                     {
                         o.carry_slip_m = Some((in_tcp_frame(sim, &o.position_now) - from).norm());
                     }
-                    self.objects[k].released_over_bin = true;
-                    event.object = Some(sim.objects()[self.objects[k].sim_index].name.clone());
+                    o.released_over_bin = true;
+                    event.object = Some(sim.objects()[o.sim_index].name.clone());
                 }
                 // the hand may still touch the released object for a moment
                 self.touch_allowed_until = sim.time() + 1.5;
