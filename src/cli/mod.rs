@@ -7,6 +7,7 @@ mod clean;
 mod compare;
 mod detect;
 mod kin;
+mod map;
 mod plan;
 mod render;
 mod report;
@@ -48,6 +49,8 @@ enum Command {
     Ik(kin::IkArgs),
     /// Plan a collision-free path for the tcp.
     Plan(plan::PlanArgs),
+    /// Map where on the table each object is served (a sound grasp plan at each yaw).
+    Map(map::MapArgs),
     /// Run the paper's table-clearing experiment in closed loop.
     Clean(clean::CleanArgs),
     /// Run many seeded grasp trials and score the success rate.
@@ -82,6 +85,7 @@ pub fn main() -> ExitCode {
         Command::Fk(a) => kin::run_fk(a),
         Command::Ik(a) => kin::run_ik(a),
         Command::Plan(a) => plan::run(a),
+        Command::Map(a) => map::run(a),
         Command::Clean(a) => clean::run(a),
         Command::Trials(a) => trials::run(a),
         Command::Report(a) => report::run(a),

@@ -31,7 +31,7 @@ pub use background::{Background, TablePlane};
 pub use detections::{Component, ComponentStatus, DebugImages, Detections, ObjectKind, PixelBox, Target};
 pub use detector::Detector;
 pub use footprint::Footprint;
-pub use grasp_point::{GraspFace, left_face};
+pub use grasp_point::{GraspFace, left_face, left_normal_of_axis};
 pub use mask::Mask;
 pub use outline::TopOutline;
 pub use params::DetectorParams;

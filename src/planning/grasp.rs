@@ -75,6 +75,14 @@ pub fn grasp_feasible<R: Rng>(
     grasp_solutions(world, &req, params, random_seeds, 1, rng)
 }
 
+/// The fixed seeds of a grasp pose's IK: the start, then the zero pose (the arm stretched up,
+/// from which a solve reaches every part of the table the same way whatever the arm did
+/// before), then the random ones.
+fn grasp_ik_seeds(req: &GraspRequest) -> Vec<JointVector> {
+    let zero = JointVector::zeros();
+    if (req.start - zero).amax() < 1e-6 { vec![req.start] } else { vec![req.start, zero] }
+}
+
 /// Up to `want` collision-free IK solutions of the grasp pose per orientation, from the start
 /// and `random_seeds` random seeds, with the approach's check; or why there is none.
 fn grasp_solutions<R: Rng>(
@@ -94,8 +102,14 @@ fn grasp_solutions<R: Rng>(
     let mut out = Vec::new();
     let mut why = Infeasible::new(UnreachableReason::Ik, "no IK solution of the grasp pose");
     for (r, rot) in goal.orientations().iter().enumerate() {
-        let ik =
-            IkGoal { pose: goal.grasp_pose(rot), seeds: &[req.start], random_seeds, check: &approach, want, deadline };
+        let ik = IkGoal {
+            pose: goal.grasp_pose(rot),
+            seeds: &grasp_ik_seeds(req),
+            random_seeds,
+            check: &approach,
+            want,
+            deadline,
+        };
         match ik_solutions(world, params, &ik, rng) {
             Ok(qs) => out.extend(qs.into_iter().map(|q| GraspSolution { orientation: r, q })),
             Err(e) => why.keep_worse(e),
@@ -198,7 +212,7 @@ impl Grasp<'_> {
         for &r in &order {
             let ik = IkGoal {
                 pose: goal.grasp_pose(&rots[r]),
-                seeds: &[req.start],
+                seeds: &grasp_ik_seeds(req),
                 random_seeds: p.ik_seeds,
                 check: &self.approach,
                 want: 1,

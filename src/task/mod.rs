@@ -15,6 +15,7 @@ pub mod perceive;
 pub mod person;
 pub mod run;
 pub mod scenario;
+pub mod served;
 pub mod video;
 
 pub use error::RunError;

@@ -83,6 +83,16 @@ pub enum GraspKind {
     Top,
 }
 
+impl GraspKind {
+    /// The name a trial line writes.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            GraspKind::Side => "side",
+            GraspKind::Top => "top",
+        }
+    }
+}
+
 /// Which face of the estimated shape a grasp takes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -97,6 +107,19 @@ pub enum GraspFace {
     Round,
     /// The top.
     Top,
+}
+
+impl GraspFace {
+    /// The name a trial line writes.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            GraspFace::End => "end",
+            GraspFace::FarEnd => "far_end",
+            GraspFace::Long => "long",
+            GraspFace::Round => "round",
+            GraspFace::Top => "top",
+        }
+    }
 }
 
 /// The grasp a plan took, as a trial records it, with how many candidates were tried.

@@ -20,14 +20,28 @@ pub const TABLE_TOP_Z: f64 = 0.53;
 pub const TABLE_X: (f64, f64) = (-0.95, -0.35);
 /// See [`TABLE_X`].
 pub const TABLE_Y: (f64, f64) = (-0.50, 0.30);
-/// Region of the table the arm serves, m: object centres put here can be side-grasped from the
-/// arm's side (approach within ±30° of −x, measured with `kinect-grasp ik` over a grid at the
-/// grasp heights). Nearer the base (x > −0.60) the hand has no room between the arm and the
-/// object; beyond x = −0.78 and y outside [−0.30, 0.15] the reach runs out for turned boxes.
-/// `"random"` placements and the default trial distribution use it.
-pub const SERVED_X: (f64, f64) = (-0.78, -0.60);
-/// See [`SERVED_X`].
-pub const SERVED_Y: (f64, f64) = (-0.30, 0.15);
+/// Where `"random"` placements and the default trial distribution put object centres: the
+/// served region of the default scene, measured by `kinect-grasp map` and committed as
+/// `scenes/served_region.toml` (see [`super::served::ServedRegion`]).
+pub fn served_region() -> &'static super::served::ServedRegion {
+    super::served::ServedRegion::default_map()
+}
+
+/// A centre drawn uniformly over the served region where a footprint of radius `r` lies wholly
+/// on the table and within `[xr, yr]` (`None` after `tries` draws that all fell outside).
+pub fn draw_served_centre<R: Rng>(rng: &mut R, r: f64, xr: [f64; 2], yr: [f64; 2], tries: usize) -> Option<(f64, f64)> {
+    let region = served_region();
+    let b = region.bounds()?;
+    let xs = [xr[0].max(TABLE_X.0 + r).max(b[0]), xr[1].min(TABLE_X.1 - r).min(b[1])];
+    let ys = [yr[0].max(TABLE_Y.0 + r).max(b[2]), yr[1].min(TABLE_Y.1 - r).min(b[3])];
+    if xs[0] > xs[1] || ys[0] > ys[1] {
+        return None;
+    }
+    (0..tries).find_map(|_| {
+        let (x, y) = (rng.random_range(xs[0]..=xs[1]), rng.random_range(ys[0]..=ys[1]));
+        region.contains(x, y).then_some((x, y))
+    })
+}
 /// Yaw range the arm serves for boxes, degrees: their grasp faces are the ends of the long axis,
 /// reachable while that axis points within ±30° of the arm (a box is symmetric under a half
 /// turn, so this covers 150°..210° too). Cylinders are served at any yaw.
@@ -214,8 +228,11 @@ impl ScenarioFile {
                 Placement::Random(_) => {
                     let mut pose = None;
                     for _ in 0..500 {
-                        let x = rng.random_range(SERVED_X.0..SERVED_X.1);
-                        let y = rng.random_range(SERVED_Y.0..SERVED_Y.1);
+                        let Some((x, y)) =
+                            draw_served_centre(&mut rng, r, [TABLE_X.0, TABLE_X.1], [TABLE_Y.0, TABLE_Y.1], 200)
+                        else {
+                            break;
+                        };
                         let yaw = match shape {
                             ObjectShape::Box { .. } => {
                                 let m = SERVED_BOX_YAW_DEG.to_radians();
@@ -235,7 +252,7 @@ impl ScenarioFile {
                         Some(p) => p,
                         None => {
                             skip = Some("no free place on the table for a random placement".into());
-                            table_pose(&shape, SERVED_X.0, SERVED_Y.0, 0.0)
+                            table_pose(&shape, TABLE_X.0 + r, TABLE_Y.0 + r, 0.0)
                         }
                     }
                 }

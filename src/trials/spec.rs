@@ -6,7 +6,7 @@
 use crate::math::ObjectShape;
 use crate::task::scenario::{
     FieldError, MAX_MASS, MIN_SIDE_GRASP_HEIGHT, NoiseKind, ObjectEntry, Placement, Preset, SERVED_BOX_YAW_DEG,
-    SERVED_X, SERVED_Y, ScenarioFile, TABLE_X, TABLE_Y, grasp_width, max_grasp_width,
+    ScenarioFile, TABLE_X, TABLE_Y, grasp_width, max_grasp_width,
 };
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -52,7 +52,8 @@ pub struct TrialSpec {
     /// Table friction range.
     #[serde(default = "default_friction")]
     pub friction: [f64; 2],
-    /// Region x range of object centres, m.
+    /// Region x range of object centres, m (the default: the whole table); centres are drawn
+    /// only where it meets the served region (`scenes/served_region.toml`).
     #[serde(default = "default_region_x")]
     pub region_x: [f64; 2],
     /// Region y range, m.
@@ -104,10 +105,10 @@ fn default_friction() -> [f64; 2] {
     [0.5, 1.0]
 }
 fn default_region_x() -> [f64; 2] {
-    [SERVED_X.0, SERVED_X.1]
+    [TABLE_X.0, TABLE_X.1]
 }
 fn default_region_y() -> [f64; 2] {
-    [SERVED_Y.0, SERVED_Y.1]
+    [TABLE_Y.0, TABLE_Y.1]
 }
 fn default_yaw() -> [f64; 2] {
     [-180.0, 180.0]
@@ -319,10 +320,14 @@ impl TrialSpec {
             let friction = rng.random_range(self.friction[0]..=self.friction[1]);
             // place: uniform over the region, redrawn while it would crowd an earlier object
             let r = nominal_shape.as_ref().map(ObjectShape::footprint_radius).unwrap_or(0.05) * size_scale;
+            // centres within the region and the served region, whose footprint lies on the table
             let mut spot = None;
             for _ in 0..200 {
-                let x = rng.random_range(self.region_x[0]..=self.region_x[1]);
-                let y = rng.random_range(self.region_y[0]..=self.region_y[1]);
+                let Some((x, y)) =
+                    crate::task::scenario::draw_served_centre(&mut rng, r, self.region_x, self.region_y, 200)
+                else {
+                    break;
+                };
                 let free = placed
                     .iter()
                     .all(|(px, py, pr)| ((x - px).powi(2) + (y - py).powi(2)).sqrt() >= r + pr + self.clearance_m);
@@ -364,6 +369,27 @@ mod tests {
             f.check().expect("drawn scenario is valid");
             assert_eq!(s.draw(seed), f, "draw is deterministic");
         }
+    }
+
+    #[test]
+    fn a_region_reaching_the_table_edge_draws_objects_wholly_on_the_table() {
+        let s: TrialSpec =
+            toml::from_str("region_x = [-0.95, -0.35]\nregion_y = [-0.50, 0.30]\nobjects_per_trial = [5, 5]")
+                .expect("parses");
+        s.check().expect("valid");
+        let mut drawn = 0;
+        for seed in 0..40 {
+            let r = s.draw(seed).resolve();
+            for o in &r.objects {
+                assert!(o.skip_reason.is_none(), "seed {seed}: {:?}", o.skip_reason);
+                let c = o.pose.translation.vector;
+                let rad = o.body.shape.footprint_radius();
+                assert!(c.x - rad >= TABLE_X.0 && c.x + rad <= TABLE_X.1, "seed {seed}: x {}", c.x);
+                assert!(c.y - rad >= TABLE_Y.0 && c.y + rad <= TABLE_Y.1, "seed {seed}: y {}", c.y);
+                drawn += 1;
+            }
+        }
+        assert!(drawn >= 150, "{drawn} objects drawn");
     }
 
     #[test]

@@ -204,11 +204,12 @@ pub fn bar_chart(path: &Path, title: &str, y_label: &str, bars: &[(String, f64)]
 }
 
 /// Top-view map: points coloured green (success) or red (failure), with rectangles drawn as
-/// outlines (the table, the bin).
+/// outlines (the table, the bin) and rectangles `shaded` filled in a pale colour (a region).
 pub fn top_view_map(
     path: &Path,
     title: &str,
     outlines: &[[f64; 4]],
+    shaded: &[[f64; 4]],
     points: &[(f64, f64, bool)],
 ) -> Result<(), PlotError> {
     let text = fonts_available();
@@ -241,6 +242,11 @@ pub fn top_view_map(
     if text {
         chart.configure_mesh().x_desc("x (m)").y_desc("y (m)").draw().map_err(|e| err(path, e))?;
     }
+    chart
+        .draw_series(
+            shaded.iter().map(|r| Rectangle::new([(r[0], r[1]), (r[2], r[3])], RGBColor(222, 236, 250).filled())),
+        )
+        .map_err(|e| err(path, e))?;
     for o in outlines {
         chart
             .draw_series(std::iter::once(Rectangle::new([(o[0], o[1]), (o[2], o[3])], BLACK.stroke_width(1))))
@@ -251,6 +257,73 @@ pub fn top_view_map(
             Circle::new((px, py), 4, if ok { RGBColor(30, 160, 60).filled() } else { RGBColor(220, 30, 30).filled() })
         }))
         .map_err(|e| err(path, e))?;
+    root.present().map_err(|e| err(path, e))
+}
+
+/// A cell of [`cell_map`]: its rectangle `[x0, y0, x1, y1]` and its value in 0..=1 (`None`:
+/// no value, drawn grey).
+pub type MapCell = ([f64; 4], Option<f64>);
+
+/// Top-view map of cells shaded from red (0) through yellow to green (1), grey where a cell has
+/// no value, with rectangles drawn as outlines (the table, a region) and a colour key.
+pub fn cell_map(path: &Path, title: &str, outlines: &[[f64; 4]], cells: &[MapCell]) -> Result<(), PlotError> {
+    let text = fonts_available();
+    let root = BitMapBackend::new(path, (700, 820)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let (main, key) = root.split_vertically(760);
+    let mut x = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut y = (f64::INFINITY, f64::NEG_INFINITY);
+    for r in outlines.iter().chain(cells.iter().map(|c| &c.0)) {
+        x = (x.0.min(r[0]), x.1.max(r[2]));
+        y = (y.0.min(r[1]), y.1.max(r[3]));
+    }
+    if !x.0.is_finite() {
+        x = (-1.0, 0.0);
+        y = (-0.5, 0.5);
+    }
+    let span = (x.1 - x.0).max(y.1 - y.0) * 1.05;
+    let (cx, cy) = ((x.0 + x.1) / 2.0, (y.0 + y.1) / 2.0);
+    let mut b = ChartBuilder::on(&main);
+    b.margin(12).x_label_area_size(if text { 36 } else { 5 }).y_label_area_size(if text { 56 } else { 5 });
+    if text {
+        b.caption(title, ("sans-serif", 20));
+    }
+    let mut chart = b
+        .build_cartesian_2d((cx - span / 2.0)..(cx + span / 2.0), (cy - span / 2.0)..(cy + span / 2.0))
+        .map_err(|e| err(path, e))?;
+    if text {
+        chart.configure_mesh().disable_mesh().x_desc("x (m)").y_desc("y (m)").draw().map_err(|e| err(path, e))?;
+    }
+    let shade = |v: Option<f64>| match v {
+        None => RGBColor(215, 215, 215),
+        Some(v) => {
+            let v = v.clamp(0.0, 1.0);
+            // red -> yellow -> green
+            let (r, g) = if v < 0.5 { (220.0, 40.0 + 360.0 * v) } else { (220.0 - 380.0 * (v - 0.5), 220.0) };
+            RGBColor(r as u8, g as u8, 50)
+        }
+    };
+    chart
+        .draw_series(cells.iter().map(|(r, v)| Rectangle::new([(r[0], r[1]), (r[2], r[3])], shade(*v).filled())))
+        .map_err(|e| err(path, e))?;
+    for o in outlines {
+        chart
+            .draw_series(std::iter::once(Rectangle::new([(o[0], o[1]), (o[2], o[3])], BLACK.stroke_width(2))))
+            .map_err(|e| err(path, e))?;
+    }
+    // the key: 0 .. 1 in ten steps, then "no value"
+    for k in 0..=10 {
+        let v = k as f64 / 10.0;
+        let x0 = 70 + 50 * k;
+        key.draw(&Rectangle::new([(x0, 8), (x0 + 46, 30)], shade(Some(v)).filled())).map_err(|e| err(path, e))?;
+        if text {
+            key.draw(&Text::new(format!("{v:.1}"), (x0 + 12, 36), ("sans-serif", 14))).map_err(|e| err(path, e))?;
+        }
+    }
+    key.draw(&Rectangle::new([(630, 8), (676, 30)], shade(None).filled())).map_err(|e| err(path, e))?;
+    if text {
+        key.draw(&Text::new("none", (636, 36), ("sans-serif", 14))).map_err(|e| err(path, e))?;
+    }
     root.present().map_err(|e| err(path, e))
 }
 
@@ -364,8 +437,14 @@ mod tests {
             .expect("paths");
         bar_chart(&dir.join("b.png"), "t", "rate", &[("x".into(), 0.5), ("y".into(), 1.0)]).expect("bars");
         bar_chart(&dir.join("b1.png"), "t", "rate", &[("x".into(), 0.5)]).expect("one bar");
-        top_view_map(&dir.join("m.png"), "t", &[[-1.0, -0.5, 0.0, 0.5]], &[(-0.5, 0.0, true), (-0.4, 0.1, false)])
-            .expect("map");
+        top_view_map(
+            &dir.join("m.png"),
+            "t",
+            &[[-1.0, -0.5, 0.0, 0.5]],
+            &[[-0.8, -0.2, -0.6, 0.2]],
+            &[(-0.5, 0.0, true), (-0.4, 0.1, false)],
+        )
+        .expect("map");
         histogram(&dir.join("h.png"), "t", "x", &[0.1, 0.2, 0.2, 0.5], 10).expect("hist");
         for f in ["l.png", "p.png", "b.png", "b1.png", "m.png", "h.png"] {
             let img = image::open(dir.join(f)).expect("readable PNG");

@@ -169,3 +169,38 @@ fn bench_plan_deterministic_repeats_its_counts_and_paths() {
     assert!(a.iter().any(|l| l.starts_with("workspace grasp found") && !l.ends_with(" 0")), "{a:?}");
     assert_eq!(a, once());
 }
+
+/// `map`: a coarse map of the chips can prints its share and writes every placement, a map
+/// image and the served region (which reads back); bad arguments exit 2 and name the argument.
+#[test]
+fn map_writes_the_served_share_placements_and_a_region_that_reads_back() {
+    let dir = std::env::temp_dir().join(format!("kg_map_{}", std::process::id()));
+    let region = dir.join("region.toml");
+    let out = std::process::Command::new(bin())
+        .args(["map", "--step", "0.1", "--objects", "chips_can", "--out"])
+        .arg(&dir)
+        .arg("--write-region")
+        .arg(&region)
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("chips_can") && text.contains("served region"), "{text}");
+    let lines = std::fs::read_to_string(dir.join("map.json")).expect("map.json");
+    assert_eq!(lines.lines().count(), 48, "one line per cell of the 6 x 8 grid");
+    assert!(lines.lines().any(|l| l.contains("\"served\":true")), "something is served");
+    assert!(dir.join("chips_can.png").exists() && dir.join("region.png").exists());
+    let r = kinect_grasp::task::served::ServedRegion::load(&region).expect("reads back");
+    assert_eq!((r.nx, r.ny), (6, 8));
+    assert!(r.area() > 0.0);
+    for (args, field) in [
+        (vec!["map", "--step", "0"], "--step"),
+        (vec!["map", "--objects", "teapot"], "teapot"),
+        (vec!["map", "--yaws-deg", "a,b"], "--yaws-deg"),
+    ] {
+        let out = std::process::Command::new(bin()).args(&args).output().expect("runs");
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains(field), "{args:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -21,8 +21,11 @@ use std::path::{Path, PathBuf};
 /// 30) scored 30/30 at f7cd8e3 and at cf7f25d; the floor is 0.942, i.e. 29 of 30 (28 of 30 is
 /// 0.933). At 41a749a (the depth window, reused frames, sleeping objects) it was 491/500 =
 /// 0.982 (Wilson 95 %: 0.966..0.991; 4 trials worse and 2 better than 7c37188, McNemar p =
-/// 0.69), the gate's 30 trials unchanged; the floor is now 0.932, i.e. 28 of 30.
-const RATE_500: f64 = 0.982;
+/// 0.69), the gate's 30 trials unchanged; the floor is now 0.932, i.e. 28 of 30. Since the
+/// served region (scenes/served_region.toml, 55% of the table top instead of the 17% rectangle)
+/// the draws are new: 490/500 = 0.980 (Wilson 95 %: 0.964..0.989), the gate's 30 all successes
+/// (its baseline written again from them); the floor is 0.930, i.e. 28 of 30.
+const RATE_500: f64 = 0.980;
 /// Trials in the gate and its batch seed.
 const N: usize = 30;
 const SEED: &str = "1";

@@ -26,6 +26,13 @@ pub enum PlanFailure {
     Blocked(String),
 }
 
+/// The reason a plan failed, as text.
+pub fn failure_text(f: &PlanFailure) -> String {
+    match f {
+        PlanFailure::Unreachable(r) | PlanFailure::NoPath(r) | PlanFailure::Blocked(r) => r.clone(),
+    }
+}
+
 /// A planned motion.
 pub struct PlannedMotion {
     /// The trajectory to follow.

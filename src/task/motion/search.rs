@@ -3,7 +3,7 @@
 
 use super::{Motion, PlanFailure, approach_path, closing_meets};
 use crate::math::JointVector;
-use crate::task::grasps::{GRASP_PRESHAPES_RAD, GraspCandidate, GraspFace, GraspKind};
+use crate::task::grasps::{GRASP_PRESHAPES_RAD, GraspCandidate};
 use crate::task::perceive::TargetInfo;
 
 /// How a pass over grasp candidates ended.
@@ -43,29 +43,6 @@ const MAX_RANKED: usize = 8;
 
 /// Salt of the generator that seeds the ranking's IK ("rank").
 const RANK_SALT: u64 = 0x7261_6e6b;
-
-fn kind_word(k: GraspKind) -> &'static str {
-    match k {
-        GraspKind::Side => "side",
-        GraspKind::Top => "top",
-    }
-}
-
-fn face_word(f: GraspFace) -> &'static str {
-    match f {
-        GraspFace::End => "end",
-        GraspFace::FarEnd => "far_end",
-        GraspFace::Long => "long",
-        GraspFace::Round => "round",
-        GraspFace::Top => "top",
-    }
-}
-
-fn failure_detail(f: &PlanFailure) -> String {
-    match f {
-        PlanFailure::Unreachable(r) | PlanFailure::NoPath(r) | PlanFailure::Blocked(r) => r.clone(),
-    }
-}
 
 impl Motion {
     /// Plans `candidates` in order with each hand of [`GRASP_PRESHAPES_RAD`] (the open hand
@@ -142,7 +119,7 @@ impl Motion {
                         false
                     }
                     Err((e, budget_spent)) => {
-                        self.reject(c, k, &failure_detail(&e));
+                        self.reject(c, k, &super::failure_text(&e));
                         search.side_failure.get_or_insert(e);
                         budget_spent
                     }
@@ -202,8 +179,8 @@ impl Motion {
             if hand > 0 { format!(", hand pre-shaped to {:.2} rad", GRASP_PRESHAPES_RAD[hand]) } else { String::new() };
         self.rejected.push(format!(
             "{} {} az {:.0} tilt {:.0}{shaped}: {why}",
-            kind_word(c.kind),
-            face_word(c.face),
+            c.kind.as_str(),
+            c.face.as_str(),
             c.azimuth_deg,
             c.tilt_deg
         ));
