@@ -145,6 +145,46 @@ fn fixed_seed_trials_are_not_worse_than_the_committed_baseline_and_are_determini
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Success rate of `kinect-grasp trials --n 200 --seed 1 --jobs 2 --spec scenes/stress.toml`
+/// with the served region and the re-plan fix for regions within the margin: 164/200 = 0.820
+/// (Wilson 95 %: 0.761..0.867). Measured over 200 trials, not 500: a stress trial takes about
+/// three times a default one. The gate's 30 stress trials are that batch's first 30 (26 of them
+/// succeeded); the floor is 0.770, i.e. 24 of 30.
+const STRESS_RATE: f64 = 0.820;
+/// Trials the stress rate was measured over.
+const STRESS_N: usize = 200;
+
+/// The stress distribution (scenes/stress.toml: the paper's and YCB objects at any yaw, 1-5 a
+/// trial, short gaps) in the gate: 30 trials at seed 1 within 5 points of the rate measured over
+/// the whole batch, and the candidate grasps at work (some object taken by a face other than the
+/// paper's).
+#[test]
+fn stress_trials_stay_within_five_points_of_their_measured_rate() {
+    let dir = std::env::temp_dir().join(format!("kg-stress-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let out = dir.join("stress.jsonl");
+    let o =
+        kg(&["trials", "--n", "30", "--seed", SEED, "--jobs", "2", "--spec", "scenes/stress.toml", "--out", &s(&out)]);
+    let report = text(&o);
+    println!("{report}");
+    let lines = trial_lines(&out);
+    assert_eq!(lines.len(), 30, "one line per trial: {report}");
+    let successes = lines.iter().filter(|l| l["success"] == true).count();
+    let rate = successes as f64 / 30.0;
+    assert!(
+        rate >= STRESS_RATE - 0.05,
+        "stress success {successes}/30 = {rate:.3} is more than 5 points below its {STRESS_N}-trial rate {STRESS_RATE}:\n{report}"
+    );
+    let faces: std::collections::BTreeSet<String> = lines
+        .iter()
+        .flat_map(|l| l["objects"].as_array().cloned().unwrap_or_default())
+        .flat_map(|o| o["grasps"].as_array().cloned().unwrap_or_default())
+        .filter_map(|g| g["face"].as_str().map(String::from))
+        .collect();
+    assert!(faces.iter().any(|f| f == "long" || f == "far_end"), "only the paper's faces taken: {faces:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// The batch header at work, on the gate's file `a` (seed 1, 30 trials): resuming it as
 /// another batch exits 2 naming the seed; `report` refuses shards of different specs; a file
 /// cut mid-line resumes to every trial exactly once (one trial run again).

@@ -335,7 +335,7 @@ impl Machine {
         // a motion under way was planned without this object: does the rest of it (and the
         // final approach after it) keep clear?
         if !self.replan
-            && let Some(why) = self.path_ahead_meets(hand, target)
+            && let Some(why) = self.path_ahead_meets(hand, target, crate::collision::DEFAULT_MARGIN)
         {
             let what = format!("the path ahead meets target {} ({why}); stopping to plan again", target.id);
             let e = Event::new(t, self.state(), self.current.as_ref().map(|j| j.target.id), what);

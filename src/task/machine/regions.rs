@@ -19,6 +19,9 @@ const REGION_NEAR_M: f64 = 0.45;
 /// against it is not checked again, m.
 const RECHECK_REGION_M: f64 = 0.01;
 
+/// The planner's margin, m, that the path ahead keeps from what the camera sees.
+const MARGIN: f64 = crate::collision::DEFAULT_MARGIN;
+
 /// A plan that fails beside something seen but not yet recognised (an object being set down,
 /// one the arm hid, a hand) is tried again after this long, s ...
 pub(super) const REGION_RETRY_S: f64 = 1.0;
@@ -77,7 +80,16 @@ impl Machine {
             if self.robot_in(q, hand, &region) {
                 continue; // see [`Self::obstacles`]
             }
-            if let Some(why) = self.path_ahead_meets(hand, &region) {
+            // a region the robot is already within the margin of (the re-planned motion starts
+            // there and first escapes out of the margin) stops the motion only if the path ahead
+            // would touch it: checked with the margin, the path's first sample would meet it
+            // again on every still frame and the reach be stopped and re-planned without end
+            let margin = if self.motion.path_meets(&[*q], hand, &region, self.carried.as_ref(), MARGIN).is_some() {
+                0.0
+            } else {
+                MARGIN
+            };
+            if let Some(why) = self.path_ahead_meets(hand, &region, margin) {
                 let [x, y, _] = r.footprint.centre;
                 let what = format!(
                     "the path ahead meets something not yet recognised at ({x:.3}, {y:.3}) m ({why}); stopping to plan again"
@@ -93,7 +105,7 @@ impl Machine {
     /// Where the motion under way (a reach with the final approach after it, a throw carrying
     /// the object in hand, the way home) comes within the margin of `object`, seen after it was
     /// planned; `None` when it keeps clear, or nothing is under way.
-    pub(super) fn path_ahead_meets(&self, hand: HandConfig, object: &TargetInfo) -> Option<String> {
+    pub(super) fn path_ahead_meets(&self, hand: HandConfig, object: &TargetInfo, margin: f64) -> Option<String> {
         let Phase::Following { follower, state, .. } = &self.phase else { return None };
         if !watches_workspace(*state) {
             return None;
@@ -105,7 +117,7 @@ impl Machine {
             path.extend(crate::control::sampled(a.trajectory.as_ref(), RECHECK_DT_S));
         }
         let carried = if *state == TaskState::ToThrow { self.carried.as_ref() } else { None };
-        if let Some(hit) = self.motion.path_meets(&path, hand, object, carried, crate::collision::DEFAULT_MARGIN) {
+        if let Some(hit) = self.motion.path_meets(&path, hand, object, carried, margin) {
             return Some(hit);
         }
         // the fingers closing at the end of the approach must keep clear of it too
@@ -137,6 +149,12 @@ fn region_target(k: usize, r: &SeenRegion) -> TargetInfo {
         base_centre: c,
         yaw: f.yaw,
     }
+}
+
+/// [`region_target`] of a lone region, for tests.
+#[cfg(test)]
+pub(super) fn region_target_for_test(r: &SeenRegion) -> TargetInfo {
+    region_target(0, r)
 }
 
 /// True when region `r` is target `t` as the detector saw it: its track, or

@@ -237,3 +237,39 @@ fn a_region_that_is_a_known_target_is_not_an_obstacle_and_one_beside_it_is() {
     let unexplained: Vec<usize> = rig.machine.unexplained().map(|(k, _)| k).collect();
     assert_eq!(unexplained, vec![2], "only the region beside the can is unrecognised");
 }
+
+/// Something seen within the planner's margin of the arm (closer than 1 cm, not touching) in
+/// the middle of a reach: the reach is stopped and re-planned once, not again on every still
+/// frame. (The re-planned motion starts within the margin and first escapes out of it; the
+/// path ahead is then checked for touching alone. Checked with the margin, its first sample met
+/// the region every time, and a stress trial re-planned one reach 322 times.)
+#[test]
+fn something_seen_within_the_margin_of_the_arm_stops_the_reach_once_not_on_every_frame() {
+    let mut rig = Rig::new();
+    rig.object_in_hand = true;
+    rig.see(&can_at(1, Vec3::new(-0.65, 0.0, 0.59)));
+    rig.run_until(0.6, |_| false);
+    assert_eq!(rig.machine.state(), TaskState::ToGrasp);
+    // a tall region beside the hand, moved in from +y until it is within the margin
+    let tcp = crate::kinematics::fk(&rig.machine.motion.arm, &rig.q).translation.vector;
+    let hand = HandConfig { spread: rig.hand_state.spread, proximal: rig.hand_state.proximal };
+    let at = |d: f64| {
+        let r = region_at(tcp.x, tcp.y + d, 0.5);
+        SeenRegion { footprint: crate::perception::Footprint { centre: [tcp.x, tcp.y + d, 0.53], ..r.footprint }, ..r }
+    };
+    let meets = |d: f64, margin: f64| {
+        let r = super::regions::region_target_for_test(&at(d));
+        rig.machine.motion.path_meets(&[rig.q], hand, &r, None, margin).is_some()
+    };
+    let d = (0..400).map(|k| 0.40 - 0.001 * k as f64).find(|&d| meets(d, 0.01)).expect("the region comes near");
+    assert!(!meets(d, 0.0), "within the margin, not touching");
+    rig.regions = vec![at(d)];
+    rig.run_until(3.0, |_| false);
+    let stops = rig.events.iter().filter(|e| e.what.contains("stopping to plan again")).count();
+    assert!(stops <= 1, "{stops} stops: {:#?}", rig.events);
+    assert!(
+        rig.run_until(10.0, |r| r.said(1, "final approach")),
+        "the reach goes on to the final approach: {:#?}",
+        rig.events
+    );
+}
