@@ -203,6 +203,49 @@ pub fn bar_chart(path: &Path, title: &str, y_label: &str, bars: &[(String, f64)]
     root.present().map_err(|e| err(path, e))
 }
 
+/// A chart of [`top_view_chart`].
+type TopView<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A top-view chart (metres, equal scales) on `area` over the extent `(x, y)` (the table's
+/// neighbourhood when empty) grown `grow` times, titled `title`, with axes and, when `grid`,
+/// the light grid lines.
+fn top_view_chart<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    path: &Path,
+    title: &str,
+    (mut x, mut y): ((f64, f64), (f64, f64)),
+    grow: f64,
+    grid: bool,
+) -> Result<TopView<'a, 'b>, PlotError> {
+    let text = fonts_available();
+    if !x.0.is_finite() {
+        x = (-1.0, 0.0);
+        y = (-0.5, 0.5);
+    }
+    let span = (x.1 - x.0).max(y.1 - y.0) * grow;
+    let (cx, cy) = ((x.0 + x.1) / 2.0, (y.0 + y.1) / 2.0);
+    let mut b = ChartBuilder::on(area);
+    b.margin(12).x_label_area_size(if text { 36 } else { 5 }).y_label_area_size(if text { 56 } else { 5 });
+    if text {
+        b.caption(title, ("sans-serif", 20));
+    }
+    let mut chart = b
+        .build_cartesian_2d((cx - span / 2.0)..(cx + span / 2.0), (cy - span / 2.0)..(cy + span / 2.0))
+        .map_err(|e| err(path, e))?;
+    if text {
+        let mut mesh = chart.configure_mesh();
+        if !grid {
+            mesh.disable_mesh();
+        }
+        mesh.x_desc("x (m)").y_desc("y (m)").draw().map_err(|e| err(path, e))?;
+    }
+    Ok(chart)
+}
+
 /// Top-view map: points coloured green (success) or red (failure), with rectangles drawn as
 /// outlines (the table, the bin) and rectangles `shaded` filled in a pale colour (a region).
 pub fn top_view_map(
@@ -212,7 +255,6 @@ pub fn top_view_map(
     shaded: &[[f64; 4]],
     points: &[(f64, f64, bool)],
 ) -> Result<(), PlotError> {
-    let text = fonts_available();
     let root = BitMapBackend::new(path, (700, 760)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let mut x = (f64::INFINITY, f64::NEG_INFINITY);
@@ -225,23 +267,7 @@ pub fn top_view_map(
         x = (x.0.min(p.0), x.1.max(p.0));
         y = (y.0.min(p.1), y.1.max(p.1));
     }
-    if !x.0.is_finite() {
-        x = (-1.0, 0.0);
-        y = (-0.5, 0.5);
-    }
-    let span = (x.1 - x.0).max(y.1 - y.0) * 1.1;
-    let (cx, cy) = ((x.0 + x.1) / 2.0, (y.0 + y.1) / 2.0);
-    let mut b = ChartBuilder::on(&root);
-    b.margin(12).x_label_area_size(if text { 36 } else { 5 }).y_label_area_size(if text { 56 } else { 5 });
-    if text {
-        b.caption(title, ("sans-serif", 20));
-    }
-    let mut chart = b
-        .build_cartesian_2d((cx - span / 2.0)..(cx + span / 2.0), (cy - span / 2.0)..(cy + span / 2.0))
-        .map_err(|e| err(path, e))?;
-    if text {
-        chart.configure_mesh().x_desc("x (m)").y_desc("y (m)").draw().map_err(|e| err(path, e))?;
-    }
+    let mut chart = top_view_chart(&root, path, title, (x, y), 1.1, true)?;
     chart
         .draw_series(
             shaded.iter().map(|r| Rectangle::new([(r[0], r[1]), (r[2], r[3])], RGBColor(222, 236, 250).filled())),
@@ -277,23 +303,7 @@ pub fn cell_map(path: &Path, title: &str, outlines: &[[f64; 4]], cells: &[MapCel
         x = (x.0.min(r[0]), x.1.max(r[2]));
         y = (y.0.min(r[1]), y.1.max(r[3]));
     }
-    if !x.0.is_finite() {
-        x = (-1.0, 0.0);
-        y = (-0.5, 0.5);
-    }
-    let span = (x.1 - x.0).max(y.1 - y.0) * 1.05;
-    let (cx, cy) = ((x.0 + x.1) / 2.0, (y.0 + y.1) / 2.0);
-    let mut b = ChartBuilder::on(&main);
-    b.margin(12).x_label_area_size(if text { 36 } else { 5 }).y_label_area_size(if text { 56 } else { 5 });
-    if text {
-        b.caption(title, ("sans-serif", 20));
-    }
-    let mut chart = b
-        .build_cartesian_2d((cx - span / 2.0)..(cx + span / 2.0), (cy - span / 2.0)..(cy + span / 2.0))
-        .map_err(|e| err(path, e))?;
-    if text {
-        chart.configure_mesh().disable_mesh().x_desc("x (m)").y_desc("y (m)").draw().map_err(|e| err(path, e))?;
-    }
+    let mut chart = top_view_chart(&main, path, title, (x, y), 1.05, false)?;
     let shade = |v: Option<f64>| match v {
         None => RGBColor(215, 215, 215),
         Some(v) => {
