@@ -10,7 +10,7 @@ use kinect_grasp::kinematics::ArmModel;
 use kinect_grasp::math::ObjectShape;
 use kinect_grasp::task::objects::Preset;
 use kinect_grasp::task::scenario::{TABLE_X, TABLE_Y};
-use kinect_grasp::task::served::{Served, ServedRegion, served, table_grid};
+use kinect_grasp::task::served::{Served, ServedRegion, TableGrid, served};
 use rayon::prelude::*;
 use serde::Deserialize;
 use std::io::Write;
@@ -50,6 +50,9 @@ pub struct MapArgs {
 /// One placement of the map and what the planner made of it.
 #[derive(Debug, serde::Serialize)]
 struct Placement {
+    /// The grid cell it stands in.
+    #[serde(skip)]
+    cell: usize,
     object: &'static str,
     x: f64,
     y: f64,
@@ -92,15 +95,15 @@ pub fn run(a: MapArgs) -> anyhow::Result<u8> {
     let presets = parse_presets(&a.objects)?;
     let yaws = parse_yaws(&a.yaws_deg)?;
     let arm = ArmModel::from_urdf_file(project_file(DEFAULT_URDF))?;
-    let workcell = project_file(DEFAULT_WORKCELL);
-    // fail early on a bad workcell, before the workers start
-    kinect_grasp::task::motion::Motion::new(arm.clone(), &workcell, a.seed)?;
-    let grid = table_grid(a.step);
+    // read once for every placement's planner; a bad workcell fails before the workers start
+    let statics = kinect_grasp::collision::load_workcell(project_file(DEFAULT_WORKCELL))?;
+    let grid = TableGrid::new(a.step);
+    let centres = grid.centres();
     let mut jobs = Vec::new();
     for (pi, p) in presets.iter().enumerate() {
         let (shape, _, _) = p.body();
         let yaws: Vec<f64> = if matches!(shape, ObjectShape::Cylinder { .. }) { vec![0.0] } else { yaws.clone() };
-        for (ci, &(x, y)) in grid.iter().enumerate() {
+        for (ci, &(x, y)) in centres.iter().enumerate() {
             for &yaw in &yaws {
                 jobs.push((pi, ci, x, y, yaw));
             }
@@ -114,10 +117,8 @@ pub fn run(a: MapArgs) -> anyhow::Result<u8> {
                 let (shape, _, _) = presets[pi].body();
                 // each placement plans with its own seed: the map is the same on any number of workers
                 let seed = a.seed ^ ((ci as u64) << 20) ^ ((pi as u64) << 40) ^ (yaw.to_bits() >> 12);
-                let out = match kinect_grasp::task::motion::Motion::new(arm.clone(), &workcell, seed) {
-                    Ok(mut m) => served(&mut m, shape, x, y, yaw.to_radians()),
-                    Err(e) => Served::No(format!("the planner cannot be built: {e}")),
-                };
+                let mut motion = kinect_grasp::task::motion::Motion::with_statics(arm.clone(), statics.clone(), seed);
+                let out = served(&mut motion, shape, x, y, yaw.to_radians());
                 bar.inc(1);
                 let (grasp, reason) = match &out {
                     Served::Yes(g) => (Some(*g), None),
@@ -125,6 +126,7 @@ pub fn run(a: MapArgs) -> anyhow::Result<u8> {
                     Served::OffTable => (None, None),
                 };
                 Placement {
+                    cell: ci,
                     object: presets[pi].name(),
                     x,
                     y,
@@ -148,45 +150,46 @@ pub fn run(a: MapArgs) -> anyhow::Result<u8> {
     }
     f.flush()?;
 
-    let (nx, ny) = (((TABLE_X.1 - TABLE_X.0) / a.step).round(), ((TABLE_Y.1 - TABLE_Y.0) / a.step).round());
-    let (hx, hy) = ((TABLE_X.1 - TABLE_X.0) / nx / 2.0, (TABLE_Y.1 - TABLE_Y.0) / ny / 2.0);
-    let rect = |x: f64, y: f64| [x - hx, y - hy, x + hx, y + hy];
+    let n_cells = centres.len();
+    // the placements of each cell
+    let mut by_cell: Vec<Vec<&Placement>> = vec![Vec::new(); n_cells];
+    for r in &results {
+        by_cell[r.cell].push(r);
+    }
     // the paper's side-grasp region, which random placements used before the map
     const OLD: [f64; 4] = [-0.78, -0.30, -0.60, 0.15];
     let outlines = [[TABLE_X.0, TABLE_Y.0, TABLE_X.1, TABLE_Y.1], OLD];
     let in_old = |x: f64, y: f64| (OLD[0]..=OLD[2]).contains(&x) && (OLD[1]..=OLD[3]).contains(&y);
     // per cell: for each object, the share of its yaws served (None: it fits nowhere there)
     let share_of = |ci: usize, object: &str| -> Option<f64> {
-        let (x, y) = grid[ci];
-        let here: Vec<&Placement> =
-            results.iter().filter(|r| r.object == object && r.x == x && r.y == y && !r.off_table).collect();
+        let here: Vec<&&Placement> = by_cell[ci].iter().filter(|r| r.object == object && !r.off_table).collect();
         (!here.is_empty()).then(|| here.iter().filter(|r| r.served).count() as f64 / here.len() as f64)
     };
     println!(
         "served region map: {} cells of {:.3} × {:.3} m over the table top; {} placements; planner seed {}",
-        grid.len(),
-        2.0 * hx,
-        2.0 * hy,
+        n_cells,
+        grid.step.0,
+        grid.step.1,
         results.len(),
         a.seed
     );
     println!("share of the table top (cell centres) where the object is served at every yaw (at some yaw):");
     // per cell: the smallest share over the objects (None: some object fits there at no yaw)
-    let mut every: Vec<Option<f64>> = vec![Some(1.0); grid.len()];
+    let mut every: Vec<Option<f64>> = vec![Some(1.0); n_cells];
     for p in &presets {
-        let shares: Vec<Option<f64>> = (0..grid.len()).map(|ci| share_of(ci, p.name())).collect();
+        let shares: Vec<Option<f64>> = (0..n_cells).map(|ci| share_of(ci, p.name())).collect();
         let all = shares.iter().filter(|s| **s == Some(1.0)).count();
         let some = shares.iter().filter(|s| s.is_some_and(|v| v > 0.0)).count();
         println!(
             "  {:<22} {:5.1}% ({:5.1}%)",
             p.name(),
-            100.0 * all as f64 / grid.len() as f64,
-            100.0 * some as f64 / grid.len() as f64
+            100.0 * all as f64 / n_cells as f64,
+            100.0 * some as f64 / n_cells as f64
         );
         for (ci, s) in shares.iter().enumerate() {
             every[ci] = every[ci].zip(*s).map(|(a, b)| a.min(b));
         }
-        let cells: Vec<_> = grid.iter().zip(&shares).map(|(&(x, y), s)| (rect(x, y), *s)).collect();
+        let cells: Vec<_> = shares.iter().enumerate().map(|(ci, s)| (grid.rect(ci), *s)).collect();
         let png = a.out.join(format!("{}.png", p.name()));
         kinect_grasp::viz::plot::cell_map(
             &png,
@@ -196,15 +199,15 @@ pub fn run(a: MapArgs) -> anyhow::Result<u8> {
         )?;
     }
     let served_all = every.iter().filter(|v| **v == Some(1.0)).count();
-    let old_cells = grid.iter().filter(|&&(x, y)| in_old(x, y)).count();
-    let old_served = grid.iter().zip(&every).filter(|&(&(x, y), v)| in_old(x, y) && *v == Some(1.0)).count();
+    let old_cells = centres.iter().filter(|&&(x, y)| in_old(x, y)).count();
+    let old_served = centres.iter().zip(&every).filter(|&(&(x, y), v)| in_old(x, y) && *v == Some(1.0)).count();
     println!(
         "  {:<22} {:5.1}% of the table top ({served_all} of {} cells); the old region holds {old_cells} cells, {old_served} of them served",
         "every object",
-        100.0 * served_all as f64 / grid.len() as f64,
-        grid.len()
+        100.0 * served_all as f64 / n_cells as f64,
+        n_cells
     );
-    let cells: Vec<_> = grid.iter().zip(&every).map(|(&(x, y), v)| (rect(x, y), *v)).collect();
+    let cells: Vec<_> = every.iter().enumerate().map(|(ci, v)| (grid.rect(ci), *v)).collect();
     kinect_grasp::viz::plot::cell_map(
         &a.out.join("all.png"),
         "every object: smallest share of yaws served (grey: one does not fit)",
@@ -212,10 +215,9 @@ pub fn run(a: MapArgs) -> anyhow::Result<u8> {
         &cells,
     )?;
     // the region: per cell, None where a placement failed, else whether anything fits
-    let outcome: Vec<Option<bool>> = grid
+    let outcome: Vec<Option<bool>> = by_cell
         .iter()
-        .map(|&(x, y)| {
-            let here = results.iter().filter(|r| r.x == x && r.y == y);
+        .map(|here| {
             let mut fits = false;
             for r in here {
                 if !r.off_table && !r.served {
@@ -226,7 +228,7 @@ pub fn run(a: MapArgs) -> anyhow::Result<u8> {
             Some(fits)
         })
         .collect();
-    let region = ServedRegion::from_map(2.0 * hx, &outcome, a.margin_cells);
+    let region = ServedRegion::from_map(&grid, &outcome, a.margin_cells);
     let table = (TABLE_X.1 - TABLE_X.0) * (TABLE_Y.1 - TABLE_Y.0);
     println!(
         "served region (every object served at every yaw it fits at, {} cells clear of failures): {:.1}% of the table top ({:.3} m²; the old region {:.1}%)",
@@ -235,10 +237,13 @@ pub fn run(a: MapArgs) -> anyhow::Result<u8> {
         region.area(),
         100.0 * (OLD[2] - OLD[0]) * (OLD[3] - OLD[1]) / table
     );
-    let cells: Vec<_> = grid
+    let cells: Vec<_> = centres
         .iter()
         .zip(&outcome)
-        .map(|(&(x, y), o)| (rect(x, y), (*o != Some(false)).then_some(if region.contains(x, y) { 1.0 } else { 0.0 })))
+        .enumerate()
+        .map(|(ci, (&(x, y), o))| {
+            (grid.rect(ci), (*o != Some(false)).then_some(if region.contains(x, y) { 1.0 } else { 0.0 }))
+        })
         .collect();
     kinect_grasp::viz::plot::cell_map(
         &a.out.join("region.png"),

@@ -130,10 +130,13 @@ pub(super) fn print_summary(s: &report::Summary) {
         println!("motions planned by the workspace / joint tree: {}", report::planner_counts(s));
     }
     if !s.grasps_by_kind.is_empty() {
-        println!("grasps taken: {}", report::grasp_counts(s));
+        println!("grasps taken: {}", kinect_grasp::trials::grasp_stats::grasp_counts(s));
     }
     if !s.rejections_of_failed.is_empty() {
-        println!("candidates of the failed objects, rejected by: {}", report::rejection_counts(s));
+        println!(
+            "candidates of the failed objects, rejected by: {}",
+            kinect_grasp::trials::grasp_stats::rejection_counts(s)
+        );
     }
     for f in s.failed.iter().take(10) {
         println!("  failed trial {} ({}): {}", f.trial, f.outcome, f.replay);

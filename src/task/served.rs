@@ -71,14 +71,43 @@ pub fn served(motion: &mut Motion, shape: ObjectShape, x: f64, y: f64, yaw: f64)
     }
 }
 
-/// The centres of a grid of `step`-sized cells over the table top, row by row (y outer).
-pub fn table_grid(step: f64) -> Vec<(f64, f64)> {
-    let nx = ((TABLE_X.1 - TABLE_X.0) / step).round().max(1.0) as usize;
-    let ny = ((TABLE_Y.1 - TABLE_Y.0) / step).round().max(1.0) as usize;
-    let (sx, sy) = ((TABLE_X.1 - TABLE_X.0) / nx as f64, (TABLE_Y.1 - TABLE_Y.0) / ny as f64);
-    (0..ny)
-        .flat_map(|j| (0..nx).map(move |i| (TABLE_X.0 + sx * (i as f64 + 0.5), TABLE_Y.0 + sy * (j as f64 + 0.5))))
-        .collect()
+/// A grid of near-square cells over the table top: `nx` columns from `TABLE_X.0`, `ny` rows
+/// from `TABLE_Y.0`; cell `k` is column `k % nx` of row `k / nx`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TableGrid {
+    /// Columns.
+    pub nx: usize,
+    /// Rows.
+    pub ny: usize,
+    /// Cell size along x and y, m.
+    pub step: (f64, f64),
+}
+
+impl TableGrid {
+    /// The grid of cells about `step` m on a side that fits the table top exactly.
+    pub fn new(step: f64) -> Self {
+        let nx = ((TABLE_X.1 - TABLE_X.0) / step).round().max(1.0) as usize;
+        let ny = ((TABLE_Y.1 - TABLE_Y.0) / step).round().max(1.0) as usize;
+        TableGrid { nx, ny, step: ((TABLE_X.1 - TABLE_X.0) / nx as f64, (TABLE_Y.1 - TABLE_Y.0) / ny as f64) }
+    }
+
+    /// The cells' centres, row by row (y outer).
+    pub fn centres(&self) -> Vec<(f64, f64)> {
+        (0..self.nx * self.ny).map(|k| self.centre(k)).collect()
+    }
+
+    /// The centre of cell `k`.
+    pub fn centre(&self, k: usize) -> (f64, f64) {
+        let (i, j) = (k % self.nx, k / self.nx);
+        (TABLE_X.0 + self.step.0 * (i as f64 + 0.5), TABLE_Y.0 + self.step.1 * (j as f64 + 0.5))
+    }
+
+    /// Cell `k` as a rectangle `[x0, y0, x1, y1]`.
+    pub fn rect(&self, k: usize) -> [f64; 4] {
+        let (x, y) = self.centre(k);
+        let (hx, hy) = (self.step.0 / 2.0, self.step.1 / 2.0);
+        [x - hx, y - hy, x + hx, y + hy]
+    }
 }
 
 /// The served region as a map of the table top: square cells, each served or not. Random
@@ -227,17 +256,10 @@ impl ServedRegion {
 
     /// The bounding box of the served cells, `[x_lo, x_hi, y_lo, y_hi]` (`None`: none served).
     pub fn bounds(&self) -> Option<[f64; 4]> {
-        let mut b: Option<[f64; 4]> = None;
-        for j in 0..self.ny {
-            for i in 0..self.nx {
-                if self.cells[j * self.nx + i] {
-                    let (x, y) = (self.x0 + self.step * i as f64, self.y0 + self.step * j as f64);
-                    let c = b.get_or_insert([x, x + self.step, y, y + self.step]);
-                    *c = [c[0].min(x), c[1].max(x + self.step), c[2].min(y), c[3].max(y + self.step)];
-                }
-            }
-        }
-        b
+        self.served_rects()
+            .into_iter()
+            .map(|r| [r[0], r[2], r[1], r[3]])
+            .reduce(|a, b| [a[0].min(b[0]), a[1].max(b[1]), a[2].min(b[2]), a[3].max(b[3])])
     }
 
     /// Area of the served cells, m².
@@ -259,13 +281,12 @@ impl ServedRegion {
         out
     }
 
-    /// The region of a map over [`table_grid`]`(step)`: `outcome(cell)` is `None` where some
+    /// The region of a map over `grid` (square cells): `outcome(cell)` is `None` where some
     /// placement of the cell failed, `Some(true)` where every placement that fits there was
     /// served, `Some(false)` where nothing fits. A cell is served when its placements all were,
     /// and no cell within `margin` cells of it (its eight neighbours for 1) has a failure.
-    pub fn from_map(step: f64, outcome: &[Option<bool>], margin: usize) -> Self {
-        let nx = ((TABLE_X.1 - TABLE_X.0) / step).round().max(1.0) as usize;
-        let ny = ((TABLE_Y.1 - TABLE_Y.0) / step).round().max(1.0) as usize;
+    pub fn from_map(grid: &TableGrid, outcome: &[Option<bool>], margin: usize) -> Self {
+        let (nx, ny) = (grid.nx, grid.ny);
         let failed = |i: isize, j: isize| {
             i >= 0
                 && j >= 0
@@ -281,7 +302,7 @@ impl ServedRegion {
                 cells[j * nx + i] = outcome[j * nx + i] == Some(true) && !near_failure;
             }
         }
-        ServedRegion { step: (TABLE_X.1 - TABLE_X.0) / nx as f64, x0: TABLE_X.0, y0: TABLE_Y.0, nx, ny, cells }
+        ServedRegion { step: grid.step.0, x0: TABLE_X.0, y0: TABLE_Y.0, nx, ny, cells }
     }
 }
 
@@ -321,9 +342,9 @@ mod tests {
         let mut outcome = vec![Some(true); 3 * 4];
         outcome[0] = None;
         outcome[11] = Some(false);
-        let bare = ServedRegion::from_map(0.2, &outcome, 0);
+        let bare = ServedRegion::from_map(&TableGrid::new(0.2), &outcome, 0);
         assert_eq!(bare.cells.iter().filter(|c| !**c).count(), 2, "only the failed and the empty cell");
-        let r = ServedRegion::from_map(0.2, &outcome, 1);
+        let r = ServedRegion::from_map(&TableGrid::new(0.2), &outcome, 1);
         assert_eq!((r.nx, r.ny), (3, 4));
         // the failed cell and its neighbours are out, nothing-fits cells are out
         assert!(!r.cells[0] && !r.cells[1] && !r.cells[3] && !r.cells[4] && !r.cells[11]);
@@ -373,8 +394,12 @@ mod tests {
 
     #[test]
     fn the_grid_covers_the_table_and_placements_off_it_are_refused() {
-        let g = table_grid(0.05);
+        let grid = TableGrid::new(0.05);
+        let g = grid.centres();
         assert_eq!(g.len(), 12 * 16);
+        // cell 13: column 1 of row 1
+        let want = [TABLE_X.0 + 0.05, TABLE_Y.0 + 0.05, TABLE_X.0 + 0.10, TABLE_Y.0 + 0.10];
+        assert!(grid.rect(13).iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12), "{:?}", grid.rect(13));
         assert!(g.iter().all(|&(x, y)| x > TABLE_X.0 && x < TABLE_X.1 && y > TABLE_Y.0 && y < TABLE_Y.1));
         let b = ObjectShape::Box { size: [0.16, 0.06, 0.20] };
         assert!(on_table(&b, -0.65, -0.10, 0.0));

@@ -204,10 +204,13 @@ fn summary_section(o: &mut String, s: &Summary) {
         figures.push(vec!["motions planned by the workspace / joint tree".into(), planner_counts(s)]);
     }
     if !s.grasps_by_kind.is_empty() {
-        figures.push(vec!["grasps taken".into(), super::report::grasp_counts(s)]);
+        figures.push(vec!["grasps taken".into(), super::grasp_stats::grasp_counts(s)]);
     }
     if !s.rejections_of_failed.is_empty() {
-        figures.push(vec!["candidates of the failed objects, rejected by".into(), super::report::rejection_counts(s)]);
+        figures.push(vec![
+            "candidates of the failed objects, rejected by".into(),
+            super::grasp_stats::rejection_counts(s),
+        ]);
     }
     if let (Some(a), Some(b)) = (s.wall_time_s.median, s.wall_time_s.p95) {
         figures.push(vec!["wall time per trial (median / p95)".into(), format!("{a:.1} / {b:.1} s")]);

@@ -8,6 +8,7 @@
 pub mod batch;
 pub mod compare;
 pub mod gallery;
+pub mod grasp_stats;
 pub mod html;
 pub mod identity;
 pub mod record;

@@ -186,8 +186,13 @@ const START_LIMIT_SLACK_RAD: f64 = 0.05;
 impl Motion {
     /// Planner for `arm` in the workcell file `workcell` (static obstacles), seeded by `seed`.
     pub fn new(arm: ArmModel, workcell: &std::path::Path, seed: u64) -> Result<Self, crate::collision::CollisionError> {
-        let statics = crate::collision::load_workcell(workcell)?;
-        Ok(Self {
+        Ok(Self::with_statics(arm, crate::collision::load_workcell(workcell)?, seed))
+    }
+
+    /// Planner for `arm` among the workcell's static obstacles `statics` (read already, e.g. once
+    /// for many planners), seeded by `seed`.
+    pub fn with_statics(arm: ArmModel, statics: Vec<crate::collision::Obstacle>, seed: u64) -> Self {
+        Self {
             arm,
             statics,
             params: crate::planning::PlanParams::deterministic(),
@@ -195,7 +200,7 @@ impl Motion {
             plans: 0,
             held: None,
             rejected: Vec::new(),
-        })
+        }
     }
 
     /// True when `name` is one of the workcell's own obstacles (the table, the bin, the mount),
