@@ -58,6 +58,10 @@ pub struct TrialsArgs {
     /// With --replay: print the trial's event log as it runs, before its record.
     #[arg(long, requires = "replay")]
     pub events: bool,
+    /// With --replay: also write the trial's drawn scenario to this TOML file, which
+    /// `clean --scenario F` runs with its trajectory, event log and GIF (the same outcome).
+    #[arg(long, requires = "replay")]
+    pub write_scenario: Option<PathBuf>,
     /// Scene file.
     #[arg(long)]
     pub scene: Option<PathBuf>,
@@ -102,10 +106,11 @@ pub(super) fn print_summary(s: &report::Summary) {
         _ => "n/a".into(),
     };
     println!(
-        "detection error: {}; tcp error grasp: {}; throw: {}; slip in the hand: {}",
+        "detection error: {}; tcp error grasp: {}; throw: {}; shift in the hand at the lift: {}; slip in the hand: {}",
         mm(&s.detection_error_m),
         mm(&s.tcp_error_grasp_m),
         mm(&s.tcp_error_throw_m),
+        mm(&s.lift_shift_m),
         mm(&s.carry_slip_m)
     );
     println!("trials per minute: {:.2}; unexpected contacts: {}", s.trials_per_minute, s.unexpected_contacts);
@@ -280,6 +285,16 @@ pub fn run(a: TrialsArgs) -> anyhow::Result<u8> {
     kinect_grasp::sim::Sim::load(&opts.scene)?;
     let extra = a.spec.as_ref().map(|p| format!(" --spec {}", p.display())).unwrap_or_default();
     if let Some(seed) = a.replay {
+        if let Some(path) = &a.write_scenario {
+            let text = toml::to_string(&spec.draw(seed))
+                .map_err(|e| CannotRun(format!("--write-scenario: cannot write the scenario as TOML: {e}")))?;
+            std::fs::write(path, text).map_err(|e| CannotRun(format!("--write-scenario {}: {e}", path.display())))?;
+            println!(
+                "wrote the trial's scenario to {} (run it with `clean --scenario {}`)",
+                path.display(),
+                path.display()
+            );
+        }
         let rec = trials::run_trial(0, seed, &spec, &opts);
         println!("{}", serde_json::to_string(&rec)?);
         let s = report::summarise(std::slice::from_ref(&rec), &extra);

@@ -240,6 +240,32 @@ impl CollisionWorld {
         }
         None
     }
+
+    /// [`Self::check_motion`] with each configuration checked by the check `pick` gives it
+    /// (say, by where its tcp is), at steps fine enough for every check in `steps`.
+    pub fn check_motion_by<'c>(
+        &self,
+        q0: &JointVector,
+        q1: &JointVector,
+        steps: &[&CheckConfig],
+        pick: impl Fn(&JointVector) -> &'c CheckConfig,
+    ) -> Option<Collision> {
+        let n = steps.iter().map(|c| self.motion_steps(q0, q1, c)).max().unwrap_or(1);
+        if n == usize::MAX {
+            return Some(Collision { a: Arc::from("robot"), b: Arc::from("non-finite motion"), distance: 0.0 });
+        }
+        if let Some(c) = self.check(q1, pick(q1)) {
+            return Some(c);
+        }
+        let d = q1 - q0;
+        for k in bisection_order(n) {
+            let q = q0 + d * (k as f64 / n as f64);
+            if let Some(c) = self.check(&q, pick(&q)) {
+                return Some(c);
+            }
+        }
+        None
+    }
 }
 
 /// `Some(max(d, 0))` when `d` is below the margin: a collision at that distance.

@@ -21,7 +21,7 @@ mod obstacle;
 pub mod workcell;
 mod world;
 
-pub use carried::Carried;
+pub use carried::{Carried, Slid};
 pub use check::{CheckConfig, Collision, DEFAULT_MARGIN};
 pub use obstacle::{Obstacle, ObstacleId, PartKind, RobotPartInfo};
 pub use workcell::{DEFAULT_WORKCELL, load_workcell, parse_workcell};

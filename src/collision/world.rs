@@ -170,7 +170,8 @@ impl CollisionWorld {
         let mut r = self.lever;
         if let Some(c) = carried {
             let o = &self.obstacles[c.object.0];
-            let extra = c.tcp_from_object.translation.vector.norm() + o.radius;
+            let reach = |p: &Pose| p.translation.vector.norm();
+            let extra = reach(&c.tcp_from_object).max(c.slid.map_or(0.0, |s| reach(&s.tcp_from_object))) + o.radius;
             for i in 0..ARM_DOF {
                 r[i] = r[i].max(self.lever_tcp[i] + extra);
             }

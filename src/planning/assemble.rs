@@ -110,7 +110,7 @@ pub(super) fn finish<R: Rng>(
         &dedup(&found.tree, 1e-9),
         p.smoothing_iterations,
         Some(Instant::now() + p.smoothing_budget),
-        |a, b| world.check_motion(a, b, checks.for_edge(&tcp_of(world, a), &tcp_of(world, b))).is_none(),
+        |a, b| checks.motion(world, a, b).is_none(),
         |a, b| tcp_cost(arm, a, b, p.smoothing_joint_weight),
         rng,
     );

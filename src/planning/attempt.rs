@@ -55,12 +55,28 @@ impl Checks {
         }
     }
 
-    /// Check of an edge: the zone's when either end lies in it.
+    /// Check of an edge: the zone's when either end lies in it. For the record of a joined
+    /// path's segments; planning checks motions with [`Self::motion`].
     pub(super) fn for_edge(&self, pa: &Vec3, pb: &Vec3) -> &CheckConfig {
         match &self.zone {
             Some(z) if (pa - z.center).norm() <= z.radius || (pb - z.center).norm() <= z.radius => &z.check,
             _ => &self.tree,
         }
+    }
+
+    /// The first collision of the straight joint motion `a` → `b` (`a` already checked): every
+    /// configuration along it is checked with the check of where its tcp is ([`Self::for_tcp`]),
+    /// so a motion that starts in the zone keeps the tree's margin once it has left it. (Checked
+    /// with the zone's check as a whole, a shortcut from the top of the lift to the throw point
+    /// kept only the zone's margin all the way: the carried object passed a neighbour 1 cm away
+    /// instead of 2.5 cm, and grazed it.)
+    pub(super) fn motion(&self, world: &CollisionWorld, a: &JointVector, b: &JointVector) -> Option<Collision> {
+        let Some(z) = &self.zone else { return world.check_motion(a, b, &self.tree) };
+        let inside = |q: &JointVector| (tcp_of(world, q) - z.center).norm() <= z.radius;
+        if !inside(a) && !inside(b) {
+            return world.check_motion(a, b, &self.tree);
+        }
+        world.check_motion_by(a, b, &[&self.tree, &z.check], |q| self.for_tcp(&tcp_of(world, q)))
     }
 }
 
@@ -179,7 +195,7 @@ impl Attempt<'_> {
                 return Err(ExtendFailure::Ik);
             }
             let reached = tcp_of(world, &o.q);
-            if let Some(c) = world.check_motion(q, &o.q, checks.for_edge(from, &reached)) {
+            if let Some(c) = checks.motion(world, q, &o.q) {
                 *last_collision.borrow_mut() = Some(c);
                 return Err(ExtendFailure::Collision);
             }
@@ -247,14 +263,11 @@ impl Attempt<'_> {
             &p.connect,
             Some(deadline),
             |rng: &mut R| JointVector::from_fn(|i, _| rng.random_range(lo[i]..hi[i])),
-            |a, b| {
-                let cfg = checks.for_edge(&tcp_of(world, a), &tcp_of(world, b));
-                match world.check_motion(a, b, cfg) {
-                    None => true,
-                    Some(c) => {
-                        last_collision = Some(c);
-                        false
-                    }
+            |a, b| match checks.motion(world, a, b) {
+                None => true,
+                Some(c) => {
+                    last_collision = Some(c);
+                    false
                 }
             },
             rng,
@@ -373,6 +386,56 @@ pub(super) fn nearest_first(q: &JointVector, mut qs: Vec<JointVector>) -> Vec<Jo
 mod tests {
     use super::*;
     use crate::planning::test_world;
+
+    /// A motion that starts in the zone (the top of the lift) keeps the tree's margin once its
+    /// tcp has left the zone: a box 9-14 mm from the arm halfway along a swing of the first
+    /// joint passes the zone's 4 mm check of the whole edge but not [`Checks::motion`], which
+    /// holds the swing to the tree's 14 mm once out of the zone.
+    #[test]
+    fn a_motion_out_of_the_zone_keeps_the_trees_margin_once_outside_it() {
+        let p = PlanParams::default();
+        let qa = JointVector::from_column_slice(&[0.3, -0.4, 0.0, -0.8, 0.0, -0.4, 0.0]);
+        let mut qb = qa;
+        qb[0] += 0.8;
+        let qm = (qa + qb) * 0.5;
+        let bare = test_world(&[]);
+        let (ta, tm) = (tcp_of(&bare, &qa), tcp_of(&bare, &qm));
+        let u = Vec3::new(tm.x, tm.y, 0.0).normalize();
+        // (the arm's own links keep 1.5 cm between them, so margins below that)
+        let zone_cfg = CheckConfig::new(p.open_hand).with_margin(0.004);
+        let tree = CheckConfig::new(p.open_hand).with_margin(0.014);
+        let place = |c: Vec3| crate::collision::Obstacle::upright_box("probe", c.x, c.y, c.z - 0.01, [0.02; 3], 0.0);
+        assert!(bare.check_motion(&qa, &qb, &tree).is_none(), "{:?}", bare.check_motion(&qa, &qb, &tree));
+        // bring the box in along u until the swing comes within the tree's margin of it, then
+        // back out until it keeps 9 mm: the swing passes it between 9 and 14 mm away
+        let hits = |c: Vec3, m: f64| test_world(&[place(c)]).check_motion(&qa, &qb, &tree.with_margin(m));
+        let mut centre = tm + u * 0.2;
+        for _ in 0..60 {
+            if hits(centre, tree.margin).is_some() {
+                break;
+            }
+            centre -= u * 0.005;
+        }
+        assert_eq!(hits(centre, tree.margin).map(|c| c.b.to_string()).as_deref(), Some("probe"));
+        for _ in 0..10 {
+            if hits(centre, 0.009).is_none() {
+                break;
+            }
+            centre += u * 0.001;
+        }
+        assert!(hits(centre, 0.009).is_none());
+        let w = test_world(&[place(centre)]);
+        assert!((ta - centre).norm() > 0.1);
+        let checks = Checks { tree, zone: Some(Zone { center: ta, radius: 0.05, check: zone_cfg }) };
+        // the edge checked as a whole with the zone's check (what shortcuts from the root did)
+        assert!(w.check_motion(&qa, &qb, checks.for_edge(&ta, &tcp_of(&w, &qb))).is_none());
+        let hit = checks.motion(&w, &qa, &qb).expect("the tree's margin refuses the swing");
+        assert_eq!(&*hit.b, "probe");
+        // far from the zone, both agree
+        let far =
+            Checks { zone: Some(Zone { center: ta + Vec3::new(0.0, 0.0, 2.0), ..checks.zone.unwrap() }), ..checks };
+        assert!(far.motion(&w, &qa, &qb).is_some());
+    }
 
     /// The two-tree link keeps the tcp near the straight line: a joint motion that swings the
     /// tcp away from it is refused, a short one along it is taken.

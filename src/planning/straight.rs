@@ -81,10 +81,15 @@ fn finish_straight(world: &CollisionWorld, p: &PlanParams, leg: Leg, goal: Pose,
 /// out along the tool axis, both at once, and further up.
 const ESCAPES: [(f64, f64, f64); 4] = [(0.05, 1.0, 0.0), (0.05, 0.0, 1.0), (0.07, 1.0, 1.0), (0.10, 1.0, 0.0)];
 
+/// Lengths of the escapes away from the obstacle within the margin that [`plan_escape`] tries
+/// after [`ESCAPES`], m, with how much up each has (1: as much up as away).
+const AWAY_ESCAPES: [(f64, f64); 3] = [(0.05, 0.0), (0.07, 1.0), (0.10, 0.0)];
+
 /// A short straight move of the tcp (orientation kept) out of a start that touches nothing but
 /// lies within `margin` of something: a reach stopped short of an object seen late, a hand
 /// beside a neighbour after a failed grasp. The moves of `ESCAPES` (5 cm up, 5 cm back along
-/// the tool axis, 7 cm up and back, 10 cm up) are tried in order, each checked with no margin
+/// the tool axis, 7 cm up and back, 10 cm up), then of `AWAY_ESCAPES` (5 cm away from the
+/// obstacle within the margin, 7 cm away and up, 10 cm away) are tried in order, each checked with no margin
 /// (hand `hand`, carrying `carried`); the first whose end is clear with `margin` is the plan.
 /// A start that touches something with no margin is refused (StartInCollision), one no move
 /// frees too (Collision). The caller calls it for a start within the margin only.
@@ -118,6 +123,20 @@ pub fn plan_escape(
             moves.push(d * len);
         }
     }
+    // then straight away from the obstacle the start is within the margin of (its centre to
+    // the tcp, level), and away and up: the way out when it stands behind or above the hand
+    let away = last
+        .as_ref()
+        .and_then(|c| world.obstacle_id(&c.b))
+        .map(|id| t.translation.vector - world.obstacle_pose(id).translation.vector)
+        .and_then(|d| Vec3::new(d.x, d.y, 0.0).try_normalize(1e-9));
+    if let Some(a) = away {
+        for (len, up) in AWAY_ESCAPES {
+            if let Some(d) = (a + Vec3::z() * up).try_normalize(1e-9) {
+                moves.push(d * len);
+            }
+        }
+    }
     for d in &moves {
         let goal = translated(&t, *d);
         match cartesian_segment(world, p, start, &goal, &tight) {
@@ -135,7 +154,47 @@ pub fn plan_escape(
     let c = last.map(|c| format!(" (e.g. {c})")).unwrap_or_default();
     let why = Infeasible::new(
         UnreachableReason::Collision,
-        format!("no straight move of 5-10 cm up or back takes the start out of the margin{c}"),
+        format!("no straight move of 5-10 cm up, back or away takes the start out of the margin{c}"),
     );
     why.outcome(clock.start, 0, moves.len())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::collision::Obstacle;
+    use crate::planning::{PlanOutcome, test_world};
+
+    /// A wall beside the hand, within the margin: every move up or back keeps the hand beside
+    /// it, and the way out is sideways, away from it.
+    #[test]
+    fn a_start_beside_an_obstacle_escapes_away_from_it() {
+        let p = PlanParams::default();
+        let q = JointVector::from_column_slice(&[0.0, -0.3, 0.0, -0.6, 0.0, -0.3, 0.0]);
+        let tcp = fk(test_world(&[]).arm(), &q).translation.vector;
+        let wall = |y: f64| Obstacle::upright_box("wall", tcp.x, y, tcp.z - 0.25, [0.24, 0.02, 0.50], 0.0);
+        let open = CheckConfig::new(p.open_hand);
+        // bring the wall in from +y until it comes within the margin of the hand
+        let mut y = tcp.y + 0.3;
+        for _ in 0..300 {
+            if test_world(&[wall(y)]).check(&q, &open.with_margin(p.margin)).is_some() {
+                break;
+            }
+            y -= 0.001;
+        }
+        let w = test_world(&[wall(y)]);
+        assert_eq!(w.check(&q, &open.with_margin(p.margin)).map(|c| c.b.to_string()).as_deref(), Some("wall"));
+        assert!(w.check(&q, &open.with_margin(0.0)).is_none(), "the start touches nothing");
+        let plan = match plan_escape(&w, &q, p.open_hand, None, p.margin, &p) {
+            PlanOutcome::Found(plan) => plan,
+            PlanOutcome::Unreachable(u) => panic!("no escape from beside the wall: {u:?}"),
+        };
+        let end = plan.trajectory.sample(plan.trajectory.duration()).q;
+        let moved = fk(w.arm(), &end).translation.vector - tcp;
+        assert!(w.check(&end, &open.with_margin(p.margin)).is_none(), "the end keeps the margin");
+        assert!(
+            moved.y < -0.04 && moved.x.abs() < 0.01 && moved.z.abs() < 0.01,
+            "moved {moved:?}: not away from the wall"
+        );
+    }
 }

@@ -305,13 +305,15 @@ impl DepthRenderer {
 pub type DepthWindow = crate::camera::CleanSupport;
 
 /// The pixels of `w` to draw when nothing in view is nearer than `z_near` (m; 0: no bound):
-/// the window widened right by `⌈shadow_px_m / (2·z_near)⌉ + 1` columns, within the frame (an
-/// empty window: the whole frame).
+/// the window widened right by `⌈shadow_px_m / z_near⌉ + 1` columns (the most a pixel at
+/// `z_near` or farther can shade to its left), within the frame (an empty window: the whole
+/// frame). (It was widened by half that, which holds only while nothing shaded is more than
+/// twice as far as the nearest caster.)
 fn window_rect(w: &DepthWindow, z_near: f32) -> Rect {
     let reach = if w.shadow_px_m <= 0.0 {
         0
     } else if z_near > 0.0 {
-        ((w.shadow_px_m / (2.0 * z_near as f64)).ceil() as usize).saturating_add(1)
+        ((w.shadow_px_m / z_near as f64).ceil() as usize).saturating_add(1)
     } else {
         DEPTH_W
     };
@@ -696,6 +698,21 @@ pub(crate) mod tests {
         // the comparison covered frustum culling and frames that change
         assert!(dropped_some, "no state had a geom outside the view");
         assert!(moving_pixels > 10_000, "the random states hardly changed the frame ({moving_pixels} pixels)");
+    }
+
+    /// The window reaches right by as many columns as a caster at the nearest depth can shade
+    /// (fx·b / z_near, and one more), within the frame; no bound on the depth: the frame's width.
+    #[test]
+    fn the_window_reaches_as_far_right_as_the_nearest_caster_shades() {
+        let w = DepthWindow { u0: 10, u1: 40, v0: 5, v1: 20, shadow_px_m: 21.6 };
+        for z in [0.6f32, 1.0, 1.3, 2.0] {
+            let r = window_rect(&w, z);
+            assert_eq!(r.u1, 40 + (21.6 / z as f64).ceil() as usize + 1, "z_near {z}");
+            assert_eq!((r.u0, r.v0, r.v1), (10, 5, 20));
+        }
+        assert_eq!(window_rect(&w, 0.0).u1, DEPTH_W);
+        assert_eq!(window_rect(&DepthWindow { shadow_px_m: 0.0, ..w }, 1.0).u1, 40);
+        assert_eq!(window_rect(&DepthWindow { u1: DEPTH_W - 2, ..w }, 1.0).u1, DEPTH_W);
     }
 
     #[test]

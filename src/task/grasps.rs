@@ -193,6 +193,15 @@ pub(super) fn more_candidates(t: &TargetInfo) -> Vec<GraspCandidate> {
 /// How far the base of an object is lifted above the top of a neighbour beside it, m.
 pub(super) const LIFT_CLEARANCE_M: f64 = 0.03;
 
+/// How far an object may slide down in the hand from where it was grasped, m: the closing
+/// and the lift's pull move it, so the planner also checks it this much lower against the
+/// objects on the table, and lifts it this much higher over a neighbour beside it. Measured by the scorer's `lift_shift_m` (the object's
+/// centre in the tcp frame, grasp point to carry): over 40 default trials at seed 77, the
+/// cylinders moved 12-25 mm (median 13 mm) and the boxes 2-23 mm; a canned jar moved 32.5 mm,
+/// 28.5 mm of it down. Unmodelled, that slide let a carried jar graze a neighbour that the
+/// plan kept 2.7 cm away (`trials --replay 6095049316843790563`).
+pub const CARRY_SLIDE_M: f64 = 0.035;
+
 /// Highest lift asked for, m (a lift the wrist cannot make in full is made in part).
 pub(super) const MAX_LIFT_M: f64 = 0.30;
 
@@ -213,7 +222,7 @@ pub fn lift_height(carried: &TargetInfo, others: &[TargetInfo], min_dz: f64) -> 
         .iter()
         .filter(|o| o.id != carried.id)
         .filter(|o| (o.base_centre - c).xy().norm() < reach(carried) + reach(o) + BESIDE_GAP_M)
-        .map(|o| o.base_centre.z + object_height(o) + LIFT_CLEARANCE_M - c.z)
+        .map(|o| o.base_centre.z + object_height(o) + LIFT_CLEARANCE_M + CARRY_SLIDE_M - c.z)
         .fold(min_dz, f64::max)
         .min(MAX_LIFT_M.max(min_dz))
 }
@@ -294,8 +303,8 @@ pub(crate) mod tests {
         let mut far = tall.clone();
         far.base_centre = Vec3::new(-0.6, 0.40, 0.53);
         assert_eq!(lift_height(&carried, &[far], 0.10), 0.10);
-        // beside it: the base 3 cm above the tall can's top
-        assert!((lift_height(&carried, &[tall.clone()], 0.10) - 0.26).abs() < 1e-12);
+        // beside it: the base 3 cm above the tall can's top, and the slide allowance more
+        assert!((lift_height(&carried, &[tall.clone()], 0.10) - (0.26 + CARRY_SLIDE_M)).abs() < 1e-12);
         // never above the cap, and the carried object is not its own neighbour
         let mut tower = tall.clone();
         tower.shape = crate::math::ObjectShape::Cylinder { radius: 0.0375, height: 0.6 };

@@ -547,6 +547,7 @@ mod tests {
             tcp_error_grasp_m: None,
             tcp_error_throw_m: None,
             carry_slip_m: None,
+            lift_shift_m: None,
             planning_ms: vec![],
             planners: vec![],
             grasps: vec![],

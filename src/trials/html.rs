@@ -195,6 +195,7 @@ fn summary_section(o: &mut String, s: &Summary) {
         vec!["detection error at the grasp point".to_string(), mm(&s.detection_error_m)],
         vec!["tcp error at the grasp point".into(), mm(&s.tcp_error_grasp_m)],
         vec!["tcp error at the throw point".into(), mm(&s.tcp_error_throw_m)],
+        vec!["object's shift in the hand, grasp point to carry".into(), mm(&s.lift_shift_m)],
         vec!["object's slip in the hand, lift to throw point".into(), mm(&s.carry_slip_m)],
     ];
     if let (Some(a), Some(b)) = (s.planning_ms.median, s.planning_ms.p95) {
@@ -469,6 +470,7 @@ mod tests {
             tcp_error_grasp_m: None,
             tcp_error_throw_m: None,
             carry_slip_m: None,
+            lift_shift_m: None,
             planning_ms: vec![],
             planners: vec![],
             grasps: vec![],

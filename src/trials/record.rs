@@ -37,6 +37,11 @@ pub struct ObjectRecord {
     /// creep through the lift and carry (scorer).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub carry_slip_m: Option<f64>,
+    /// How far the object's centre moved in the hand (in the tcp's frame) from the grasp point
+    /// (before closing) to when the hand first carried it 1 cm clear of the table, m: how far
+    /// closing and lifting moved it from where the planner holds it (scorer).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lift_shift_m: Option<f64>,
     /// Planning times, ms (wall clock).
     #[serde(default)]
     pub planning_ms: Vec<f64>,

@@ -127,6 +127,9 @@ pub struct Summary {
     pub tcp_error_throw_m: Percentiles,
     /// How far objects moved in the hand from the lift to the throw point, m.
     pub carry_slip_m: Percentiles,
+    /// The objects' shift in the hand from the grasp point to the carry (closing and lift), m.
+    #[serde(default)]
+    pub lift_shift_m: Percentiles,
     /// Planning time per plan, ms.
     pub planning_ms: Percentiles,
     /// The objects' planned motions (reaches and throws) by the planner whose tree found them:
@@ -178,6 +181,7 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
     let mut per_kind: BTreeMap<String, KindStats> = BTreeMap::new();
     let (mut det, mut tg, mut tt, mut plan, mut wall, mut rtf) = (vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut slip = vec![];
+    let mut shift = vec![];
     let mut overhead = vec![];
     let mut motions_by_planner: BTreeMap<String, usize> = BTreeMap::new();
     let mut grasps_by_kind: BTreeMap<String, usize> = BTreeMap::new();
@@ -249,6 +253,7 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
             tg.extend(o.tcp_error_grasp_m);
             tt.extend(o.tcp_error_throw_m);
             slip.extend(o.carry_slip_m);
+            shift.extend(o.lift_shift_m);
             plan.extend(o.planning_ms.iter().copied());
             for k in &o.planners {
                 *motions_by_planner.entry(k.clone()).or_insert(0) += 1;
@@ -311,6 +316,7 @@ pub fn summarise(records: &[TrialRecord], replay_extra: &str) -> Summary {
         tcp_error_grasp_m: Percentiles::of(&tg),
         tcp_error_throw_m: Percentiles::of(&tt),
         carry_slip_m: Percentiles::of(&slip),
+        lift_shift_m: Percentiles::of(&shift),
         planning_ms: Percentiles::of(&plan),
         motions_by_planner,
         grasps_by_kind,
@@ -369,6 +375,10 @@ pub fn to_markdown(s: &Summary) -> String {
     o.push_str(&format!("| detection error at the grasp point | {} |\n", mm(&s.detection_error_m)));
     o.push_str(&format!("| tcp error at the grasp point | {} |\n", mm(&s.tcp_error_grasp_m)));
     o.push_str(&format!("| tcp error at the throw point | {} |\n", mm(&s.tcp_error_throw_m)));
+    o.push_str(&format!(
+        "| object's shift in the hand, grasp point to carry (closing and lift) | {} |\n",
+        mm(&s.lift_shift_m)
+    ));
     o.push_str(&format!("| object's slip in the hand, lift to throw point | {} |\n", mm(&s.carry_slip_m)));
     if let (Some(a), Some(b)) = (s.planning_ms.median, s.planning_ms.p95) {
         o.push_str(&format!("| planning time | {a:.1} / {b:.1} ms |\n"));
@@ -677,6 +687,7 @@ pub(crate) mod tests {
             tcp_error_grasp_m: None,
             tcp_error_throw_m: None,
             carry_slip_m: None,
+            lift_shift_m: None,
             planning_ms: planners.iter().map(|_| 1.0).collect(),
             planners: planners.iter().map(|s| s.to_string()).collect(),
             grasps: vec![],

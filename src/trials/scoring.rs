@@ -109,6 +109,10 @@ pub struct ScoredObject {
     pub carried_from: Option<Vec3>,
     /// How far it moved in the tcp's frame from then to the throw point, m.
     pub carry_slip_m: Option<f64>,
+    /// Where it sat in the tcp's frame at the grasp point, before closing.
+    pub at_grasp_point: Option<Vec3>,
+    /// How far it moved in the tcp's frame from the grasp point to `carried_from`, m.
+    pub lift_shift_m: Option<f64>,
     /// Released over the bin at least once.
     pub released_over_bin: bool,
     /// In the bin at the last step.
@@ -182,6 +186,8 @@ impl Scorer {
                     tcp_error_throw_m: None,
                     carried_from: None,
                     carry_slip_m: None,
+                    at_grasp_point: None,
+                    lift_shift_m: None,
                     max_lift_m: 0.0,
                     released_over_bin: false,
                     in_bin_now: false,
@@ -271,6 +277,7 @@ impl Scorer {
                 tcp_error_grasp_m: None,
                 tcp_error_throw_m: None,
                 carry_slip_m: None,
+                lift_shift_m: None,
                 planning_ms: vec![],
                 planners: vec![],
                 grasps: vec![],
@@ -290,6 +297,7 @@ impl Scorer {
             rec.tcp_error_grasp_m = o.tcp_error_grasp_m;
             rec.tcp_error_throw_m = o.tcp_error_throw_m;
             rec.carry_slip_m = o.carry_slip_m;
+            rec.lift_shift_m = o.lift_shift_m;
             for e in report.events.iter().filter(|e| e.target.is_some_and(|t| o.targets.contains(&t))) {
                 rec.planning_ms.extend(e.planning_ms);
                 rec.planners.extend(e.planner.clone());
@@ -513,7 +521,9 @@ impl Observer for Scorer {
             && !o.released_over_bin
             && o.lifted_clear()
         {
-            o.carried_from = Some(in_tcp_frame(sim, &o.position_now));
+            let from = in_tcp_frame(sim, &o.position_now);
+            o.carried_from = Some(from);
+            o.lift_shift_m = o.at_grasp_point.map(|g| (from - g).norm());
         }
         let mut pairs = BTreeSet::new();
         let mut touching: BTreeSet<usize> = BTreeSet::new();
@@ -616,6 +626,8 @@ impl Observer for Scorer {
                 event.tcp_error_m = Some(e);
                 if let Some(&k) = self.target_object.get(&target) {
                     self.objects[k].tcp_error_grasp_m.get_or_insert(e);
+                    let here = in_tcp_frame(sim, &self.objects[k].position_now);
+                    self.objects[k].at_grasp_point = Some(here);
                     event.object = Some(sim.objects()[self.objects[k].sim_index].name.clone());
                 }
             }

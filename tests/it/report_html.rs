@@ -26,6 +26,7 @@ fn object(name: &str, x: f64, y: f64, ok: bool) -> ObjectRecord {
         tcp_error_grasp_m: ok.then_some(0.0002),
         tcp_error_throw_m: ok.then_some(0.001),
         carry_slip_m: ok.then_some(0.0004),
+        lift_shift_m: ok.then_some(0.013),
         planning_ms: vec![12.0, 30.0],
         planners: vec!["workspace".into(), "workspace".into()],
         grasps: vec![],

@@ -118,6 +118,10 @@ fn fixed_seed_trials_are_not_worse_than_the_committed_baseline_and_are_determini
             // default trials (seed 21) it moved 0.75 mm in the hand at the median, 4.3 mm at most
             let slip = o["carry_slip_m"].as_f64().expect("a carried object's slip is recorded");
             assert!((0.0..0.010).contains(&slip), "moved {slip} m in the hand: {o}");
+            // closing and lifting move it more (12-25 mm for the cylinders, 32.5 mm at most
+            // over 40 default trials at seed 77): the planner allows for 35 mm of slide
+            let shift = o["lift_shift_m"].as_f64().expect("the shift at the lift is recorded");
+            assert!((0.0..0.050).contains(&shift), "moved {shift} m in the hand at the lift: {o}");
         }
         for k in planners {
             let k = k.as_str().unwrap_or_default().to_string();

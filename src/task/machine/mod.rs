@@ -308,7 +308,9 @@ impl Machine {
                     self.on_new_target(target, t, hand);
                 }
                 self.regions.clone_from(regions);
-                if !*moving {
+                // on a still frame; and on a moving one while the arm goes on (held as long as
+                // it may hold), when what moves is checked against the path ahead as it comes
+                if !*moving || !self.holding {
                     self.check_regions_ahead(t, hand, &p.q);
                 }
             }

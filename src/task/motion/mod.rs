@@ -6,7 +6,9 @@
 
 mod search;
 
-use super::grasps::{GraspChoice, as_obstacle, lift_height, more_candidates, obstacle_name, paper_candidates};
+use super::grasps::{
+    CARRY_SLIDE_M, GraspChoice, as_obstacle, lift_height, more_candidates, obstacle_name, paper_candidates,
+};
 use super::perceive::TargetInfo;
 use crate::control::JointTrajectory;
 use crate::kinematics::{ArmModel, LinkShape};
@@ -411,16 +413,20 @@ impl Motion {
         Some((LinkShape { origin: Pose::identity(), kind: o.kind }, pose))
     }
 
-    /// The [`crate::collision::Carried`] of `carried` in `world`, held as planned at the grasp.
+    /// The [`crate::collision::Carried`] of `carried` in `world`, held as planned at the grasp,
+    /// and also checked [`CARRY_SLIDE_M`] lower, where it may have slid in the hand, against
+    /// the objects on the table: the obstacles from `objects_from` on (`self.statics.len()` in a
+    /// world of [`Self::world`], 0 in one without the workcell).
     fn carried_in(
         &self,
         world: &crate::collision::CollisionWorld,
         carried: Option<&TargetInfo>,
+        objects_from: usize,
     ) -> Option<crate::collision::Carried> {
         let c = carried?;
         let h = self.held.filter(|h| h.id == c.id)?;
         let id = world.obstacle_id(&obstacle_name(c.id))?;
-        Some(world.carry(id, &h.tcp_at_grasp))
+        Some(world.carry(id, &h.tcp_at_grasp).with_slide(&h.tcp_at_grasp, CARRY_SLIDE_M, objects_from))
     }
 
     /// Straight lift from the grasp, carrying `carried` (which may touch the table it is lifted
@@ -439,7 +445,7 @@ impl Motion {
         let objs: Vec<&TargetInfo> = carried.into_iter().collect();
         let world = self.world(&objs)?;
         let q = &self.start(q);
-        let c = self.carried_in(&world, carried);
+        let c = self.carried_in(&world, carried, self.statics.len());
         let support = world.obstacle_id("table_top");
         // a straight lift the wrist cannot make in full is made in part (the lift over the
         // neighbours, then `dz` at each of LIFT_FRACTIONS of it): the throw plan starts from
@@ -470,7 +476,7 @@ impl Motion {
         let mut objs: Vec<&TargetInfo> = vec![carried];
         objs.extend(others.iter());
         let world = self.world(&objs)?;
-        let c = self.carried_in(&world, Some(carried));
+        let c = self.carried_in(&world, Some(carried), self.statics.len());
         let (q, escape) = self.escape(&world, &self.start(q), self.params.carry_hand, c);
         let q = &q;
         // already lifted off the table by plan_lift
@@ -537,7 +543,7 @@ impl Motion {
             Err(e) => return Some(format!("cannot check against {name}: {e}")),
         };
         let mut cfg = crate::collision::CheckConfig::new(hand).with_margin(margin);
-        cfg.carried = self.carried_in(&world, carried);
+        cfg.carried = self.carried_in(&world, carried, 0);
         // the world holds the object (and the carried one) alone: a pair with anything else is
         // a self pair
         let hit = |c: crate::collision::Collision| {
