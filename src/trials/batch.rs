@@ -277,10 +277,34 @@ mod tests {
         TrialRecord::blank(index, seed, !seed.is_multiple_of(3))
     }
 
-    fn tmp(name: &str) -> PathBuf {
+    /// A results file in a folder of its own, removed with the folder when dropped.
+    struct TmpOut(PathBuf);
+
+    impl std::ops::Deref for TmpOut {
+        type Target = Path;
+        fn deref(&self) -> &Path {
+            &self.0
+        }
+    }
+
+    impl AsRef<Path> for TmpOut {
+        fn as_ref(&self) -> &Path {
+            &self.0
+        }
+    }
+
+    impl Drop for TmpOut {
+        fn drop(&mut self) {
+            if let Some(d) = self.0.parent() {
+                let _ = std::fs::remove_dir_all(d);
+            }
+        }
+    }
+
+    fn tmp(name: &str) -> TmpOut {
         let d = std::env::temp_dir().join(format!("kg-batch-{}-{name}", std::process::id()));
         std::fs::create_dir_all(&d).expect("tmp");
-        d.join("r.jsonl")
+        TmpOut(d.join("r.jsonl"))
     }
 
     fn plan(out: &Path, seed: u64, n: u64) -> BatchPlan {
