@@ -112,6 +112,23 @@ impl Rig {
         done(self)
     }
 
+    /// Steps with frames in which something moves (nothing new) until `done` or `max_s` pass.
+    fn run_moving_until(&mut self, max_s: f64, mut done: impl FnMut(&Self) -> bool) -> bool {
+        let end = self.t + max_s;
+        while self.t < end && !self.stopped {
+            if done(self) {
+                return true;
+            }
+            let moving = self.steps.is_multiple_of(FRAME_EVERY).then(|| FrameNews::Seen {
+                fresh: vec![],
+                moving: true,
+                regions: self.regions.clone(),
+            });
+            self.step(moving);
+        }
+        done(self)
+    }
+
     fn see(&mut self, target: &TargetInfo) {
         self.step(Some(FrameNews::Seen { fresh: vec![target.clone()], moving: false, regions: self.regions.clone() }));
     }
@@ -202,6 +219,23 @@ fn a_failed_grasp_is_retried_once_from_a_re_detection_then_given_up() {
 fn region_at(x: f64, y: f64, height: f64) -> SeenRegion {
     let footprint = crate::perception::Footprint { centre: [x, y, 0.59], half: [0.03, 0.03], yaw: 0.0, height };
     SeenRegion { footprint, track: None, moving: false, seen_s: 0.0 }
+}
+
+/// A reach that goes on after its longest hold while the view still moves checks what moves
+/// against the path ahead on every frame: something being set down in its way stops it. (Checked
+/// on still frames only, the fingers ran into cans being set down beside the target on a busy
+/// table.)
+#[test]
+fn a_reach_going_on_past_its_hold_while_the_view_moves_stops_for_what_moves_into_its_way() {
+    let mut rig = Rig::new();
+    rig.object_in_hand = true;
+    rig.see(&can_at(1, Vec3::new(-0.65, 0.0, 0.59)));
+    assert_eq!(rig.machine.state(), TaskState::ToGrasp);
+    rig.run_until(0.3, |_| false);
+    assert!(rig.run_moving_until(super::MAX_HOLD_S + 1.0, |r| r.said(1, "kept moving: going on")), "{:#?}", rig.events);
+    // something being set down where the hand comes in to the can's left face
+    rig.regions = vec![SeenRegion { moving: true, ..region_at(-0.52, 0.0, 0.25) }];
+    assert!(rig.run_moving_until(0.3, |r| r.said(1, "meets something not yet recognised")), "{:#?}", rig.events);
 }
 
 #[test]
