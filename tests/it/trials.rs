@@ -24,8 +24,12 @@ use std::path::{Path, PathBuf};
 /// 0.69), the gate's 30 trials unchanged; the floor is now 0.932, i.e. 28 of 30. Since the
 /// served region (scenes/served_region.toml, 55% of the table top instead of the 17% rectangle)
 /// the draws are new: 490/500 = 0.980 (Wilson 95 %: 0.964..0.989), the gate's 30 all successes
-/// (its baseline written again from them); the floor is 0.930, i.e. 28 of 30.
-const RATE_500: f64 = 0.980;
+/// (its baseline written again from them); the floor is 0.930, i.e. 28 of 30. At ecc367c (the
+/// carried object checked where it slides in the hand, the lift zone's check by configuration,
+/// regions watched past the hold, escapes away from a neighbour) 492/500 = 0.984 (Wilson 95 %:
+/// 0.969..0.992; no trial worse than at 822a303, 2 better), the gate's 30 all successes; the
+/// floor is 0.934, i.e. 29 of 30.
+const RATE_500: f64 = 0.984;
 /// Trials in the gate and its batch seed.
 const N: usize = 30;
 const SEED: &str = "1";
@@ -153,8 +157,9 @@ fn fixed_seed_trials_are_not_worse_than_the_committed_baseline_and_are_determini
 /// with the served region and the re-plan fix for regions within the margin: 164/200 = 0.820
 /// (Wilson 95 %: 0.761..0.867). Measured over 200 trials, not 500: a stress trial takes about
 /// three times a default one. The gate's 30 stress trials are that batch's first 30 (26 of them
-/// succeeded); the floor is 0.770, i.e. 24 of 30.
-const STRESS_RATE: f64 = 0.820;
+/// succeeded); the floor is 0.770, i.e. 24 of 30. At ecc367c: 166/200 = 0.830 (Wilson 95 %:
+/// 0.772..0.876), 25 of the first 30; the floor is 0.780, i.e. 24 of 30.
+const STRESS_RATE: f64 = 0.830;
 /// Trials the stress rate was measured over.
 const STRESS_N: usize = 200;
 
