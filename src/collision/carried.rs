@@ -4,7 +4,7 @@
 
 use super::CollisionWorld;
 use super::check::{CheckConfig, Collision, Scratch};
-use super::convert::{near, pose_to_parry};
+use super::convert::{ParryPose, near, pose_to_parry};
 use super::obstacle::{ObstacleId, PartKind};
 use crate::math::Pose;
 
@@ -58,31 +58,34 @@ impl CollisionWorld {
         let m_obstacles = cfg.carried_margin.map_or(margin, |m| m.max(margin));
         let (m32, mo32) = (margin as f32, m_obstacles as f32);
         let co = &self.obstacles[c.object.0];
-        let w = s.poses[self.tcp_link] * c.tcp_from_object * co.local;
+        // the object at the base-frame pose `w` (`p` in parry's types), against the obstacles
+        // from `from` on
+        let against_obstacles = |w: &Pose, p: &ParryPose, from: usize| {
+            let bb = co.hull.world_aabb(w, m_obstacles);
+            self.obstacles.iter().enumerate().skip(from).find_map(|(j, o)| {
+                if j == c.object.0 || cfg.carried_support == Some(ObstacleId(j)) || !bb.intersects(&o.aabb) {
+                    return None;
+                }
+                near(p, co.shape.as_ref(), &o.pose, o.shape.as_ref(), mo32).map(|d| Collision {
+                    a: co.name.clone(),
+                    b: o.name.clone(),
+                    distance: d,
+                })
+            })
+        };
+        let at = |tcp_from_object: &Pose| s.poses[self.tcp_link] * tcp_from_object * co.local;
+        let w = at(&c.tcp_from_object);
         let cp = pose_to_parry(&w);
-        let cbb = co.hull.world_aabb(&w, margin);
-        let cbb_o = if m_obstacles > margin { co.hull.world_aabb(&w, m_obstacles) } else { cbb };
-        for (j, o) in self.obstacles.iter().enumerate() {
-            if j == c.object.0 || cfg.carried_support == Some(ObstacleId(j)) || !cbb_o.intersects(&o.aabb) {
-                continue;
-            }
-            if let Some(d) = near(&cp, co.shape.as_ref(), &o.pose, o.shape.as_ref(), mo32) {
-                return Some(Collision { a: co.name.clone(), b: o.name.clone(), distance: d });
-            }
+        if let Some(hit) = against_obstacles(&w, &cp, 0) {
+            return Some(hit);
         }
         if let Some(sl) = c.slid {
-            let w = s.poses[self.tcp_link] * sl.tcp_from_object * co.local;
-            let sp = pose_to_parry(&w);
-            let sbb = co.hull.world_aabb(&w, m_obstacles);
-            for (j, o) in self.obstacles.iter().enumerate().skip(sl.from) {
-                if j == c.object.0 || cfg.carried_support == Some(ObstacleId(j)) || !sbb.intersects(&o.aabb) {
-                    continue;
-                }
-                if let Some(d) = near(&sp, co.shape.as_ref(), &o.pose, o.shape.as_ref(), mo32) {
-                    return Some(Collision { a: co.name.clone(), b: o.name.clone(), distance: d });
-                }
+            let ws = at(&sl.tcp_from_object);
+            if let Some(hit) = against_obstacles(&ws, &pose_to_parry(&ws), sl.from) {
+                return Some(hit);
             }
         }
+        let cbb = co.hull.world_aabb(&w, margin);
         for (i, r) in self.robot.iter().enumerate() {
             // the hand's rigid body (flange, last link) holds the object: never checked
             if r.kind != PartKind::Arm || r.body == self.tcp_body || !cbb.intersects(&s.bb[i]) {

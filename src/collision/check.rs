@@ -223,22 +223,7 @@ impl CollisionWorld {
     /// `max(margin, 2 mm)`; so every configuration in between keeps at least half the margin
     /// clear of everything checked.
     pub fn check_motion(&self, q0: &JointVector, q1: &JointVector, cfg: &CheckConfig) -> Option<Collision> {
-        let n = self.motion_steps(q0, q1, cfg);
-        if n == usize::MAX {
-            return Some(Collision { a: Arc::from("robot"), b: Arc::from("non-finite motion"), distance: 0.0 });
-        }
-        // the far end first: most rejected motions fail there
-        if let Some(c) = self.check(q1, cfg) {
-            return Some(c);
-        }
-        let d = q1 - q0;
-        for k in bisection_order(n) {
-            let q = q0 + d * (k as f64 / n as f64);
-            if let Some(c) = self.check(&q, cfg) {
-                return Some(c);
-            }
-        }
-        None
+        self.check_motion_by(q0, q1, &[cfg], |_| cfg)
     }
 
     /// [`Self::check_motion`] with each configuration checked by the check `pick` gives it
@@ -254,6 +239,7 @@ impl CollisionWorld {
         if n == usize::MAX {
             return Some(Collision { a: Arc::from("robot"), b: Arc::from("non-finite motion"), distance: 0.0 });
         }
+        // the far end first: most rejected motions fail there
         if let Some(c) = self.check(q1, pick(q1)) {
             return Some(c);
         }

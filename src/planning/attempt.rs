@@ -34,6 +34,13 @@ pub(super) struct Zone {
     pub check: CheckConfig,
 }
 
+impl Zone {
+    /// True when the tcp position `p` lies in the zone.
+    fn contains(&self, p: &Vec3) -> bool {
+        (p - self.center).norm() <= self.radius
+    }
+}
+
 /// Margins of a problem: the tree's check, and the zone around a point with its own check.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Checks {
@@ -50,7 +57,7 @@ impl Checks {
     /// Check of a configuration with its tcp at `p`: the zone's inside it.
     pub(super) fn for_tcp(&self, p: &Vec3) -> &CheckConfig {
         match &self.zone {
-            Some(z) if (p - z.center).norm() <= z.radius => &z.check,
+            Some(z) if z.contains(p) => &z.check,
             _ => &self.tree,
         }
     }
@@ -59,7 +66,7 @@ impl Checks {
     /// path's segments; planning checks motions with [`Self::motion`].
     pub(super) fn for_edge(&self, pa: &Vec3, pb: &Vec3) -> &CheckConfig {
         match &self.zone {
-            Some(z) if (pa - z.center).norm() <= z.radius || (pb - z.center).norm() <= z.radius => &z.check,
+            Some(z) if z.contains(pa) || z.contains(pb) => &z.check,
             _ => &self.tree,
         }
     }
@@ -72,7 +79,7 @@ impl Checks {
     /// instead of 2.5 cm, and grazed it.)
     pub(super) fn motion(&self, world: &CollisionWorld, a: &JointVector, b: &JointVector) -> Option<Collision> {
         let Some(z) = &self.zone else { return world.check_motion(a, b, &self.tree) };
-        let inside = |q: &JointVector| (tcp_of(world, q) - z.center).norm() <= z.radius;
+        let inside = |q: &JointVector| z.contains(&tcp_of(world, q));
         if !inside(a) && !inside(b) {
             return world.check_motion(a, b, &self.tree);
         }

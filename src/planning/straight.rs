@@ -89,8 +89,9 @@ const AWAY_ESCAPES: [(f64, f64); 3] = [(0.05, 0.0), (0.07, 1.0), (0.10, 0.0)];
 /// lies within `margin` of something: a reach stopped short of an object seen late, a hand
 /// beside a neighbour after a failed grasp. The moves of `ESCAPES` (5 cm up, 5 cm back along
 /// the tool axis, 7 cm up and back, 10 cm up), then of `AWAY_ESCAPES` (5 cm away from the
-/// obstacle within the margin, 7 cm away and up, 10 cm away) are tried in order, each checked with no margin
-/// (hand `hand`, carrying `carried`); the first whose end is clear with `margin` is the plan.
+/// obstacle within the margin, 7 cm away and up, 10 cm away) are tried in order, each checked
+/// with no margin (hand `hand`, carrying `carried`); the first whose end is clear with `margin`
+/// is the plan.
 /// A start that touches something with no margin is refused (StartInCollision), one no move
 /// frees too (Collision). The caller calls it for a start within the margin only.
 pub fn plan_escape(

@@ -195,8 +195,9 @@ pub(super) const LIFT_CLEARANCE_M: f64 = 0.03;
 
 /// How far an object may slide down in the hand from where it was grasped, m: the closing
 /// and the lift's pull move it, so the planner also checks it this much lower against the
-/// objects on the table, and lifts it this much higher over a neighbour beside it. Measured by the scorer's `lift_shift_m` (the object's
-/// centre in the tcp frame, grasp point to carry): over 40 default trials at seed 77, the
+/// objects on the table, and lifts it this much higher over a neighbour beside it. Measured
+/// by the scorer's `lift_shift_m` (the object's centre in the tcp frame, grasp point to
+/// carry): over 40 default trials at seed 77, the
 /// cylinders moved 12-25 mm (median 13 mm) and the boxes 2-23 mm; a canned jar moved 32.5 mm,
 /// 28.5 mm of it down. Unmodelled, that slide let a carried jar graze a neighbour that the
 /// plan kept 2.7 cm away (`trials --replay 6095049316843790563`).

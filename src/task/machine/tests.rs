@@ -96,35 +96,28 @@ impl Rig {
     }
 
     /// Steps with quiet frames (nothing new, nothing moving) until `done` or `max_s` pass.
-    fn run_until(&mut self, max_s: f64, mut done: impl FnMut(&Self) -> bool) -> bool {
-        let end = self.t + max_s;
-        while self.t < end && !self.stopped {
-            if done(self) {
-                return true;
-            }
-            let quiet = self.steps.is_multiple_of(FRAME_EVERY).then(|| FrameNews::Seen {
-                fresh: vec![],
-                moving: false,
-                regions: self.regions.clone(),
-            });
-            self.step(quiet);
-        }
-        done(self)
+    fn run_until(&mut self, max_s: f64, done: impl FnMut(&Self) -> bool) -> bool {
+        self.run_frames(max_s, false, done)
     }
 
     /// Steps with frames in which something moves (nothing new) until `done` or `max_s` pass.
-    fn run_moving_until(&mut self, max_s: f64, mut done: impl FnMut(&Self) -> bool) -> bool {
+    fn run_moving_until(&mut self, max_s: f64, done: impl FnMut(&Self) -> bool) -> bool {
+        self.run_frames(max_s, true, done)
+    }
+
+    /// Steps with frames that bring nothing new, `moving` or not, until `done` or `max_s` pass.
+    fn run_frames(&mut self, max_s: f64, moving: bool, mut done: impl FnMut(&Self) -> bool) -> bool {
         let end = self.t + max_s;
         while self.t < end && !self.stopped {
             if done(self) {
                 return true;
             }
-            let moving = self.steps.is_multiple_of(FRAME_EVERY).then(|| FrameNews::Seen {
+            let frame = self.steps.is_multiple_of(FRAME_EVERY).then(|| FrameNews::Seen {
                 fresh: vec![],
-                moving: true,
+                moving,
                 regions: self.regions.clone(),
             });
-            self.step(moving);
+            self.step(frame);
         }
         done(self)
     }
